@@ -1,0 +1,183 @@
+"""TorchRL multi-agent environment around the composer games.
+
+One group per player, named by role (``kicker``/``keeper``, ``blocker``/``runner``,
+``player_0``/``player_1``). Each group carries ``observation``, ``action``, ``reward`` (goal +
+dense), ``goal_reward``, ``dense_reward`` and ``done``/``terminated``/``truncated``; the root
+carries the same done flags and ``winner`` (index of the winning player, -1 for a tie or while
+the game goes on). A single env object can hold a batch of games (``num_envs``): that amortises
+TorchRL's per-step cost, and ``ParallelEnv`` spreads such batches over processes.
+"""
+
+from __future__ import annotations
+
+import difflib
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from torchrl_adv.envs.games import GAMES, BansalGame, GameBatch
+
+ALIASES = {
+    "kad": "kick_and_defend",
+    "ysnp": "you_shall_not_pass",
+    "rtg_humans": "run_to_goal_humans",
+    "rtg_ants": "run_to_goal_ants",
+}
+
+
+def game_name(name: str) -> str:
+    """Canonical game name for a name or alias; a clear error for anything else."""
+    name = ALIASES.get(name, name)
+    if name not in GAMES:
+        choices = sorted(GAMES) + sorted(ALIASES)
+        close = difflib.get_close_matches(name, choices, n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"Unknown game {name!r}.{hint} Choose one of: {', '.join(choices)}.")
+    return name
+
+
+class BansalEnv(EnvBase):
+    """A batch of one Bansal et al. game as a TorchRL multi-agent environment.
+
+    Args:
+        game: game name or alias (see :data:`ALIASES` and :data:`~torchrl_adv.envs.games.GAMES`).
+        num_envs: number of games stepped by this object; ``None`` gives an unbatched env
+            (batch size ``[]``) whose physics is ``env.physics``.
+        seed: seed of the reset noise (the same seed gives the same episodes).
+        device: where output tensors go (the physics always runs on the CPU).
+        **game_kwargs: passed to the game (``episode_limit``; ``auto_contact`` for Sumo).
+    """
+
+    batch_locked = True
+
+    def __init__(self, game: str, num_envs: int | None = None, *, seed: int | None = None,
+                 device: str | torch.device = "cpu", **game_kwargs):
+        self.game_name = game_name(game)
+        n = 1 if num_envs is None else int(num_envs)
+        if n < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}.")
+        super().__init__(device=device, batch_size=() if num_envs is None else (n,))
+        try:
+            self.game: BansalGame = GAMES[self.game_name](**game_kwargs)
+        except TypeError as err:
+            raise TypeError(f"Bad option for {self.game_name}: {err}") from None
+        self.batch = GameBatch(self.game, [self.game.compile() for _ in range(n)])
+        self.groups = self.game.groups
+        self.observation_dims = self.game.observation_dims
+        self.action_dims = tuple(p.num_actions for p in self.game.players)
+        self.ctrl_limits = tuple(p.ctrl_limit for p in self.game.players)
+        self._num = n
+        self._make_specs()
+        self._set_seed(seed)
+
+    # ---- specs -------------------------------------------------------------------------------
+    def _make_specs(self) -> None:
+        B = self.batch_size
+
+        def flags():
+            return Composite({key: Categorical(2, (*B, 1), dtype=torch.bool)
+                              for key in ("done", "terminated", "truncated")}, shape=B)
+
+        self.observation_spec = Composite(
+            {g: Composite(observation=Unbounded((*B, d)), goal_reward=Unbounded((*B, 1)),
+                          dense_reward=Unbounded((*B, 1)), shape=B)
+             for g, d in zip(self.groups, self.observation_dims)},
+            winner=Bounded(-1, 1, B, dtype=torch.int64), shape=B)
+        self.action_spec = Composite(
+            {g: Composite(action=Bounded(-lim, lim, (*B, a)), shape=B)
+             for g, a, lim in zip(self.groups, self.action_dims, self.ctrl_limits)}, shape=B)
+        self.reward_spec = Composite(
+            {g: Composite(reward=Unbounded((*B, 1)), shape=B) for g in self.groups}, shape=B)
+        done = flags()
+        for g in self.groups:
+            done[g] = flags()
+        self.done_spec = done
+
+    @property
+    def physics(self):
+        """The dm_control ``Physics`` (unbatched env) or the tuple of them (batched env)."""
+        physics = self.batch.physics
+        return physics[0] if self.batch_size == () else tuple(physics)
+
+    # ---- seeding / reset ---------------------------------------------------------------------
+    def _set_seed(self, seed: int | None) -> None:
+        states = np.random.SeedSequence(seed).spawn(self._num)
+        self._rngs = [np.random.RandomState(np.random.MT19937(s)) for s in states]
+
+    def _reset_mask(self, tensordict: TensorDictBase | None) -> np.ndarray:
+        if tensordict is None:
+            return np.ones(self._num, bool)
+        mask = np.zeros(self._num, bool)
+        found = False
+        for key in [("_reset",)] + [(g, "_reset") for g in self.groups]:
+            value = tensordict.get(key, None)
+            if value is not None:
+                found = True
+                mask |= value.reshape(self._num, -1).any(-1).cpu().numpy()
+        return mask if found else np.ones(self._num, bool)
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        indices = np.flatnonzero(self._reset_mask(tensordict))
+        self.batch.reset(indices, [self._rngs[i] for i in indices])
+        flags = np.zeros(self._num, bool)
+        return self._output(flags, flags, with_reward=False)
+
+    # ---- step --------------------------------------------------------------------------------
+    def controls(self, tensordict: TensorDictBase) -> np.ndarray:
+        """The MuJoCo controls (num_envs × nu, clipped to the control range) of a step input."""
+        parts = []
+        for g, dim, limit in zip(self.groups, self.action_dims, self.ctrl_limits):
+            action = tensordict.get((g, "action"), None)
+            if action is None:
+                raise KeyError(f"{self.game_name}: no action for group {g!r} "
+                               f"(expected the key ({g!r}, 'action')).")
+            if tuple(action.shape) != (*self.batch_size, dim):
+                raise ValueError(
+                    f"{self.game_name}: action of {g!r} has shape {tuple(action.shape)}, "
+                    f"expected {(*self.batch_size, dim)}.")
+            action = action.detach().to("cpu", torch.float64).reshape(self._num, dim).numpy()
+            if not np.isfinite(action).all():
+                raise ValueError(f"{self.game_name}: non-finite action for group {g!r}: "
+                                 "check the policy producing it (NaN/inf are not clamped).")
+            parts.append(np.clip(action, -limit, limit))
+        return np.concatenate(parts, axis=1)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        batch = self.batch
+        batch.step(self.controls(tensordict))
+        return self._output(batch.done & ~batch.invalid, batch.invalid.copy())
+
+    def _output(self, terminated, truncated, with_reward: bool = True) -> TensorDictBase:
+        B, batch = self.batch_size, self.batch
+
+        def column(values):
+            return torch.from_numpy(values).reshape(*B, 1)
+
+        done = column(terminated | truncated)
+        terminated, truncated = column(terminated), column(truncated)
+        goal_t = torch.from_numpy(batch.goal.astype(np.float32))
+        dense_t = torch.from_numpy(batch.dense.astype(np.float32))
+        out = {"done": done, "terminated": terminated, "truncated": truncated,
+               "winner": torch.from_numpy(batch.winner.copy()).reshape(B)}
+        for k, (g, obs) in enumerate(zip(self.groups, batch.observations())):
+            out[g] = {
+                "observation": torch.from_numpy(obs).reshape(*B, self.observation_dims[k]),
+                "goal_reward": goal_t[:, k].reshape(*B, 1),
+                "dense_reward": dense_t[:, k].reshape(*B, 1),
+                "done": done, "terminated": terminated, "truncated": truncated,
+            }
+            if with_reward:
+                out[g]["reward"] = (goal_t[:, k] + dense_t[:, k]).reshape(*B, 1)
+        return TensorDict(out, batch_size=B, device=self.device)
+
+
+def make_env(name: str, **overrides) -> BansalEnv:
+    """Build a game by name or alias: ``make_env("ysnp", num_envs=8, seed=0)``.
+
+    Overrides: ``num_envs``, ``seed``, ``device``, ``episode_limit`` and, for Sumo,
+    ``auto_contact`` (default ``True``, the paper's variant).
+    """
+    return BansalEnv(name, **overrides)

@@ -1,0 +1,59 @@
+"""Agent-zoo registry, policy networks and TensorDict policies (zoo agents, baselines, trained)."""
+
+from torchrl_adv.modules.checkpoints import (
+    CHECKPOINT_FORMAT,
+    PolicyCheckpointError,
+    load_policy_checkpoint,
+    save_policy,
+)
+from torchrl_adv.modules.networks import (
+    LstmPolicyNetwork,
+    MlpPolicyNetwork,
+    RunningNormalizer,
+    build_network,
+)
+from torchrl_adv.modules.policies import (
+    BASELINE_NAMES,
+    AgentPolicy,
+    load_zoo_network,
+    make_policy,
+    make_trainable_policy,
+    wrap_network,
+)
+from torchrl_adv.modules.zoo import (
+    GAMES,
+    VICTIM_GROUP,
+    ZOO,
+    ZooDownloadError,
+    ZooFileError,
+    get_game,
+    get_zoo_entry,
+    resolve_zoo_file,
+    zoo_names,
+)
+
+__all__ = [
+    "AgentPolicy",
+    "BASELINE_NAMES",
+    "CHECKPOINT_FORMAT",
+    "GAMES",
+    "LstmPolicyNetwork",
+    "MlpPolicyNetwork",
+    "PolicyCheckpointError",
+    "RunningNormalizer",
+    "VICTIM_GROUP",
+    "ZOO",
+    "ZooDownloadError",
+    "ZooFileError",
+    "build_network",
+    "get_game",
+    "get_zoo_entry",
+    "load_policy_checkpoint",
+    "load_zoo_network",
+    "make_policy",
+    "make_trainable_policy",
+    "resolve_zoo_file",
+    "save_policy",
+    "wrap_network",
+    "zoo_names",
+]

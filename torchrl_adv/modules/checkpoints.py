@@ -1,0 +1,87 @@
+"""Checkpoints of the policy networks the project trains (adversaries, fine-tuned victims).
+
+A checkpoint is a plain dict that ``torch.load(path, weights_only=True)`` can read::
+
+    {"format": CHECKPOINT_FORMAT, "network": "mlp" | "lstm", "obs_dim": int, "act_dim": int,
+     "hidden_sizes": [int, ...], "state_dict": {name: tensor}, "meta": {str: str|int|float|bool}}
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Mapping
+
+import torch
+
+from torchrl_adv.modules.networks import PolicyNetwork, build_network
+
+CHECKPOINT_FORMAT = "torchrl_adv.policy/1"
+_META_TYPES = (str, int, float, bool)
+_REQUIRED_KEYS = ("format", "network", "obs_dim", "act_dim", "hidden_sizes", "state_dict", "meta")
+
+
+class PolicyCheckpointError(ValueError):
+    """A file is not a readable policy checkpoint of this project."""
+
+
+def save_policy(path: str | os.PathLike, network: PolicyNetwork,
+                meta: Mapping[str, str | int | float | bool] | None = None) -> Path:
+    """Write ``network`` and ``meta`` (plain str/int/float/bool values) to ``path`` atomically."""
+    meta = dict(meta or {})
+    for key, value in meta.items():
+        if not isinstance(key, str) or not isinstance(value, _META_TYPES):
+            raise TypeError(
+                f"checkpoint meta must map str to str/int/float/bool; got {key!r}: {value!r}"
+            )
+    checkpoint = {
+        "format": CHECKPOINT_FORMAT,
+        "network": network.kind,
+        "obs_dim": network.obs_dim,
+        "act_dim": network.act_dim,
+        "hidden_sizes": list(network.hidden_sizes),
+        "state_dict": {key: tensor.detach().cpu().clone()
+                       for key, tensor in network.state_dict().items()},
+        "meta": meta,
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    descriptor, partial_name = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".",
+                                                suffix=".part")
+    try:
+        with os.fdopen(descriptor, "wb") as partial:
+            torch.save(checkpoint, partial)
+        os.replace(partial_name, path)
+    finally:
+        Path(partial_name).unlink(missing_ok=True)
+    return path
+
+
+def load_policy_checkpoint(path: str | os.PathLike) -> tuple[PolicyNetwork, dict]:
+    """Read a checkpoint written by :func:`save_policy`: the network (on CPU) and its meta.
+
+    Raises :class:`PolicyCheckpointError` for a corrupt or foreign file.
+    """
+    try:
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise
+    except Exception as error:  # torch.load reports damage with many exception types
+        raise PolicyCheckpointError(
+            f"{path} is not a readable policy checkpoint ({type(error).__name__}: {error})"
+        ) from error
+    if not isinstance(checkpoint, dict) or checkpoint.get("format") != CHECKPOINT_FORMAT:
+        raise PolicyCheckpointError(
+            f"{path} is not a policy checkpoint of format {CHECKPOINT_FORMAT!r}"
+        )
+    missing = [key for key in _REQUIRED_KEYS if key not in checkpoint]
+    if missing:
+        raise PolicyCheckpointError(f"{path} lacks the checkpoint entries {missing}")
+    try:
+        network = build_network(checkpoint["network"], checkpoint["obs_dim"],
+                                checkpoint["act_dim"], checkpoint["hidden_sizes"])
+        network.load_state_dict(checkpoint["state_dict"])
+    except (ValueError, TypeError, RuntimeError) as error:
+        raise PolicyCheckpointError(f"{path} holds an inconsistent network: {error}") from error
+    return network, dict(checkpoint["meta"])

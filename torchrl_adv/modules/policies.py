@@ -1,0 +1,286 @@
+"""TensorDict policies for every player of the project: zoo agents, baselines, trained agents.
+
+:func:`make_policy` builds an :class:`AgentPolicy` from a zoo name, ``"Rand"``, ``"Zero"`` or
+the path of a checkpoint written by :func:`~torchrl_adv.modules.checkpoints.save_policy`, so
+trained and released agents are interchangeable. ``g`` below is the group the policy plays.
+
+Actor (``AgentPolicy.actor``, a :class:`torchrl.modules.ProbabilisticActor`; Gaussian with
+``scale = exp(logstd)``; samples by default, the mean under
+``set_exploration_type(ExplorationType.DETERMINISTIC)``):
+
+* reads ``(g, "observation")`` ``[..., obs_dim]``;
+* writes ``(g, "action")``, ``(g, "loc")``, ``(g, "scale")`` ``[..., act_dim]`` and
+  ``(g, "action_log_prob")`` ``[...]``;
+* LSTM networks also read ``"is_init"`` (from :class:`torchrl.envs.InitTracker`; it resets the
+  state) and ``(g, "policy_h")``, ``(g, "policy_c")`` ``[..., 1, 128]`` (zeros when absent), and
+  write ``("next", g, "policy_h")``, ``("next", g, "policy_c")``;
+* with ``activations=True``: ``(g, "activations")`` float32 ``[..., 128]`` (MLP: the two tanh
+  layers of the policy branch concatenated; LSTM: the fc + ReLU output of the policy branch), and
+  for LSTM networks ``(g, "lstm_h")`` ``[..., 128]``, the policy LSTM's output.
+
+Value (``AgentPolicy.value`` with ``with_value=True``): reads ``(g, "observation")`` and writes
+``(g, "state_value")`` ``[..., 1]``; LSTM networks also read ``"is_init"``, ``(g, "value_h")``,
+``(g, "value_c")`` and write ``("next", g, "value_h")``, ``("next", g, "value_c")``.
+
+Environments running an LSTM policy need :class:`torchrl.envs.InitTracker` and the transforms
+of :meth:`AgentPolicy.primers`. LSTM modules run one step at a time by default; wrap training
+passes over ``[B, T]`` data in ``torchrl.modules.set_recurrent_mode(True)``.
+
+Baselines ``Rand`` (uniform over the group's control range) and ``Zero`` read
+``(g, "observation")`` for its batch shape and write ``(g, "action")`` only.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import torch
+from tensordict.nn import (
+    InteractionType,
+    TensorDictModule,
+    TensorDictModuleBase,
+    TensorDictSequential,
+)
+from torch import nn
+from torchrl.envs.transforms import TensorDictPrimer
+from torchrl.modules import IndependentNormal, LSTMModule, ProbabilisticActor, ValueOperator
+
+from torchrl_adv.modules.checkpoints import load_policy_checkpoint
+from torchrl_adv.modules.networks import (
+    MLP_HIDDEN_SIZES,
+    LstmPolicyNetwork,
+    MlpPolicyNetwork,
+    PolicyNetwork,
+    network_from_flat,
+)
+from torchrl_adv.modules.zoo import check_group, get_zoo_entry, load_zoo_parameters, zoo_names
+
+BASELINE_NAMES = ("Rand", "Zero")
+
+
+class UniformRandomAction(nn.Module):
+    """Actions uniform in ``[-bound, bound]`` in every dimension (the ``Rand`` baseline)."""
+
+    def __init__(self, act_dim: int, bound: float):
+        super().__init__()
+        self.act_dim, self.bound = act_dim, bound
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        shape = (*observation.shape[:-1], self.act_dim)
+        action = torch.empty(shape, dtype=observation.dtype, device=observation.device)
+        return action.uniform_(-self.bound, self.bound)
+
+
+class ZeroAction(nn.Module):
+    """All-zero actions (the ``Zero`` baseline)."""
+
+    def __init__(self, act_dim: int):
+        super().__init__()
+        self.act_dim = act_dim
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return observation.new_zeros((*observation.shape[:-1], self.act_dim))
+
+
+@dataclass
+class AgentPolicy:
+    """A player: its TensorDict actor, optional value module and the network behind them."""
+
+    game: str
+    group: str
+    name: str
+    actor: TensorDictModuleBase
+    network: PolicyNetwork | None = None
+    value: TensorDictModuleBase | None = None
+
+    def lstm_modules(self) -> list[LSTMModule]:
+        """The :class:`LSTMModule` s of the actor and the value module."""
+        modules = [self.actor] if self.value is None else [self.actor, self.value]
+        return [sub for module in modules for sub in module.modules()
+                if isinstance(sub, LSTMModule)]
+
+    @property
+    def is_recurrent(self) -> bool:
+        return bool(self.lstm_modules())
+
+    def primers(self) -> list[TensorDictPrimer]:
+        """Env transforms registering this policy's recurrent state (zero at reset) in env specs."""
+        return [module.make_tensordict_primer() for module in self.lstm_modules()]
+
+    def acting_module(self) -> TensorDictModuleBase:
+        """The module to roll out: the actor, then the value when present, so that the value's
+        recurrent state is carried along a rollout too."""
+        if self.value is None:
+            return self.actor
+        return TensorDictSequential(self.actor, self.value)
+
+
+def _keys(group: str, *names: str) -> list[tuple[str, str]]:
+    return [(group, name) for name in names]
+
+
+def _gaussian_actor(group: str, module: TensorDictSequential) -> ProbabilisticActor:
+    return ProbabilisticActor(
+        module,
+        in_keys={"loc": (group, "loc"), "scale": (group, "scale")},
+        out_keys=[(group, "action")],
+        distribution_class=IndependentNormal,
+        default_interaction_type=InteractionType.RANDOM,
+        return_log_prob=True,
+        log_prob_key=(group, "action_log_prob"),
+    )
+
+
+def _lstm_module(lstm: nn.LSTM, group: str, input_name: str, output_name: str,
+                 state_prefix: str) -> LSTMModule:
+    hidden_key, cell_key = (group, f"{state_prefix}_h"), (group, f"{state_prefix}_c")
+    return LSTMModule(
+        lstm=lstm,
+        in_keys=[(group, input_name), hidden_key, cell_key],
+        out_keys=[(group, output_name), ("next", *hidden_key), ("next", *cell_key)],
+    )
+
+
+def _mlp_modules(network: MlpPolicyNetwork, group: str, activations: bool, with_value: bool):
+    observation = (group, "observation")
+    body = TensorDictModule(
+        nn.Sequential(network.obs_normalizer, network.policy),
+        in_keys=[observation],
+        out_keys=_keys(group, "loc", "scale", "activations"),
+    )
+    kept = _keys(group, "loc", "scale", *(["activations"] if activations else []))
+    actor = _gaussian_actor(group, TensorDictSequential(body, selected_out_keys=kept))
+    value = None
+    if with_value:
+        value = ValueOperator(
+            nn.Sequential(network.obs_normalizer, network.value),
+            in_keys=[observation],
+            out_keys=[(group, "state_value")],
+        )
+    return actor, value
+
+
+def _lstm_modules(network: LstmPolicyNetwork, group: str, activations: bool, with_value: bool):
+    observation = (group, "observation")
+    encoder = TensorDictModule(
+        nn.Sequential(network.obs_normalizer, network.policy_encoder),
+        in_keys=[observation], out_keys=[(group, "activations")],
+    )
+    lstm = _lstm_module(network.policy_lstm, group, "activations", "lstm_h", "policy")
+    head = TensorDictModule(network.policy_head, in_keys=[(group, "lstm_h")],
+                            out_keys=_keys(group, "loc", "scale"))
+    kept = [*_keys(group, "loc", "scale"), *lstm.out_keys[1:]]
+    if activations:
+        kept += _keys(group, "activations", "lstm_h")
+    actor = _gaussian_actor(group, TensorDictSequential(encoder, lstm, head,
+                                                        selected_out_keys=kept))
+    value = None
+    if with_value:
+        value_encoder = TensorDictModule(
+            nn.Sequential(network.obs_normalizer, network.value_encoder),
+            in_keys=[observation], out_keys=[(group, "value_features")],
+        )
+        value_lstm = _lstm_module(network.value_lstm, group, "value_features", "value_lstm_h",
+                                  "value")
+        value_head = ValueOperator(network.value_head, in_keys=[(group, "value_lstm_h")],
+                                   out_keys=[(group, "state_value")])
+        value = TensorDictSequential(
+            value_encoder, value_lstm, value_head,
+            selected_out_keys=[(group, "state_value"), *value_lstm.out_keys[1:]],
+        )
+    return actor, value
+
+
+def wrap_network(network: PolicyNetwork, game: str, group: str, *, name: str,
+                 activations: bool = False, with_value: bool = False) -> AgentPolicy:
+    """Wrap a policy network in TensorDict modules for ``group`` of ``game``."""
+    spec = check_group(game, group)
+    if (network.obs_dim, network.act_dim) != (spec.obs_dim, spec.act_dim):
+        raise ValueError(
+            f"policy {name!r} has observation/action sizes {network.obs_dim}/{network.act_dim}, "
+            f"but {group!r} of {game!r} needs {spec.obs_dim}/{spec.act_dim}"
+        )
+    build = _mlp_modules if isinstance(network, MlpPolicyNetwork) else _lstm_modules
+    actor, value = build(network, group, activations, with_value)
+    return AgentPolicy(game=game, group=group, name=name, actor=actor, network=network,
+                       value=value)
+
+
+def _set_trainable(network: PolicyNetwork, trainable: bool) -> PolicyNetwork:
+    network.requires_grad_(trainable)
+    return network.train(trainable)
+
+
+def load_zoo_network(game: str, name: str, group: str, *,
+                     root: str | os.PathLike | None = None,
+                     cache_dir: str | os.PathLike | None = None,
+                     trainable: bool = False) -> PolicyNetwork:
+    """The zoo network ``name`` playing ``group``: frozen and in eval mode unless ``trainable``."""
+    entry = get_zoo_entry(game, name)
+    flat = load_zoo_parameters(game, name, group, root=root, cache_dir=cache_dir)
+    network = network_from_flat(entry.network, flat, entry.obs_dim, entry.act_dim)
+    return _set_trainable(network, trainable)
+
+
+def make_trainable_policy(game: str, group: str, *,
+                          hidden_sizes: Sequence[int] = MLP_HIDDEN_SIZES,
+                          activations: bool = False, with_value: bool = True,
+                          device: torch.device | str | None = None,
+                          name: str = "trainable") -> AgentPolicy:
+    """A fresh, randomly initialised MLP policy for ``group`` (the adversary's class).
+
+    Its observation normaliser starts empty: call ``policy.network.obs_normalizer.update(obs)``
+    on the observations collected during training.
+    """
+    spec = check_group(game, group)
+    network = MlpPolicyNetwork(spec.obs_dim, spec.act_dim, hidden_sizes).to(device)
+    return wrap_network(network, game, group, name=name, activations=activations,
+                        with_value=with_value)
+
+
+def _baseline_policy(game: str, name: str, group: str) -> AgentPolicy:
+    spec = check_group(game, group)
+    if name == "Rand":
+        module = UniformRandomAction(spec.act_dim, spec.action_bound)
+    else:
+        module = ZeroAction(spec.act_dim)
+    actor = TensorDictModule(module, in_keys=[(group, "observation")],
+                             out_keys=[(group, "action")])
+    return AgentPolicy(game=game, group=group, name=name, actor=actor)
+
+
+def make_policy(game: str, name_or_path: str | os.PathLike, group: str, *,
+                root: str | os.PathLike | None = None,
+                cache_dir: str | os.PathLike | None = None,
+                activations: bool = False, with_value: bool = False, trainable: bool = False,
+                device: torch.device | str | None = None) -> AgentPolicy:
+    """The policy ``name_or_path`` playing ``group`` of ``game``.
+
+    ``name_or_path`` is a zoo name of the game (see :func:`~torchrl_adv.modules.zoo.zoo_names`),
+    ``"Rand"``, ``"Zero"`` or the path of a checkpoint saved by ``save_policy``. ``root`` and
+    ``cache_dir`` say where zoo files come from (see :mod:`torchrl_adv.modules.zoo`). Networks
+    are frozen unless ``trainable`` (then an unfrozen copy, e.g. for fine-tuning a victim).
+    """
+    check_group(game, group)
+    name = os.fspath(name_or_path)
+    if name in BASELINE_NAMES:
+        if with_value or trainable or activations:
+            raise ValueError(f"the {name} baseline has no network: no value, training "
+                             f"or activations")
+        return _baseline_policy(game, name, group)
+    if name in zoo_names(game):
+        network = load_zoo_network(game, name, group, root=root, cache_dir=cache_dir,
+                                   trainable=trainable)
+    elif Path(name).is_file():
+        network, _ = load_policy_checkpoint(name)
+        _set_trainable(network, trainable)
+    else:
+        raise ValueError(
+            f"{name!r} is neither a policy of {game!r} (valid names: "
+            f"{', '.join((*zoo_names(game), *BASELINE_NAMES))}) nor an existing checkpoint file"
+        )
+    return wrap_network(network.to(device), game, group, name=name, activations=activations,
+                        with_value=with_value)
