@@ -3,6 +3,7 @@
 from torchrl_adv.modules.checkpoints import (
     CHECKPOINT_FORMAT,
     PolicyCheckpointError,
+    atomic_save,
     load_policy_checkpoint,
     save_policy,
 )
@@ -18,6 +19,7 @@ from torchrl_adv.modules.policies import (
     load_zoo_network,
     make_policy,
     make_trainable_policy,
+    make_trainable_policy_for,
     wrap_network,
 )
 from torchrl_adv.modules.zoo import (
@@ -45,6 +47,7 @@ __all__ = [
     "ZOO",
     "ZooDownloadError",
     "ZooFileError",
+    "atomic_save",
     "build_network",
     "get_game",
     "get_zoo_entry",
@@ -52,6 +55,7 @@ __all__ = [
     "load_zoo_network",
     "make_policy",
     "make_trainable_policy",
+    "make_trainable_policy_for",
     "resolve_zoo_file",
     "save_policy",
     "wrap_network",

@@ -45,13 +45,19 @@ def save_policy(path: str | os.PathLike, network: PolicyNetwork,
                        for key, tensor in network.state_dict().items()},
         "meta": meta,
     }
+    return atomic_save(checkpoint, path)
+
+
+def atomic_save(obj, path: str | os.PathLike) -> Path:
+    """``torch.save`` to a temporary file beside ``path``, then rename it into place: a crash
+    mid-write never leaves a truncated file at ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     descriptor, partial_name = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".",
                                                 suffix=".part")
     try:
         with os.fdopen(descriptor, "wb") as partial:
-            torch.save(checkpoint, partial)
+            torch.save(obj, partial)
         os.replace(partial_name, path)
     finally:
         Path(partial_name).unlink(missing_ok=True)

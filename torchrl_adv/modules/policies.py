@@ -107,8 +107,13 @@ class AgentPolicy:
         return bool(self.lstm_modules())
 
     def primers(self) -> list[TensorDictPrimer]:
-        """Env transforms registering this policy's recurrent state (zero at reset) in env specs."""
-        return [module.make_tensordict_primer() for module in self.lstm_modules()]
+        """Env transforms registering this policy's recurrent state (zero at reset) in env specs.
+
+        They reset on the root ``"_reset"`` key (the games also carry per-group done flags)."""
+        primers = [module.make_tensordict_primer() for module in self.lstm_modules()]
+        for primer in primers:
+            primer.reset_key = "_reset"
+        return primers
 
     def acting_module(self) -> TensorDictModuleBase:
         """The module to roll out: the actor, then the value when present, so that the value's
@@ -194,11 +199,14 @@ def _lstm_modules(network: LstmPolicyNetwork, group: str, activations: bool, wit
     return actor, value
 
 
-def wrap_network(network: PolicyNetwork, game: str, group: str, *, name: str,
+def wrap_network(network: PolicyNetwork, game: str | None, group: str, *, name: str,
                  activations: bool = False, with_value: bool = False) -> AgentPolicy:
-    """Wrap a policy network in TensorDict modules for ``group`` of ``game``."""
-    spec = check_group(game, group)
-    if (network.obs_dim, network.act_dim) != (spec.obs_dim, spec.act_dim):
+    """Wrap a policy network in TensorDict modules for ``group`` of ``game``.
+
+    ``game=None`` wraps it for any environment with a ``(group, "observation")`` entry (the
+    sizes are then the caller's business)."""
+    spec = check_group(game, group) if game is not None else None
+    if spec is not None and (network.obs_dim, network.act_dim) != (spec.obs_dim, spec.act_dim):
         raise ValueError(
             f"policy {name!r} has observation/action sizes {network.obs_dim}/{network.act_dim}, "
             f"but {group!r} of {game!r} needs {spec.obs_dim}/{spec.act_dim}"
@@ -239,6 +247,15 @@ def make_trainable_policy(game: str, group: str, *,
     network = MlpPolicyNetwork(spec.obs_dim, spec.act_dim, hidden_sizes).to(device)
     return wrap_network(network, game, group, name=name, activations=activations,
                         with_value=with_value)
+
+
+def make_trainable_policy_for(obs_dim: int, act_dim: int, group: str, *,
+                              hidden_sizes: Sequence[int] = MLP_HIDDEN_SIZES,
+                              with_value: bool = True, device: torch.device | str | None = None,
+                              name: str = "trainable") -> AgentPolicy:
+    """Like :func:`make_trainable_policy` for any environment, given its group's sizes."""
+    network = MlpPolicyNetwork(obs_dim, act_dim, hidden_sizes).to(device)
+    return wrap_network(network, None, group, name=name, with_value=with_value)
 
 
 def _baseline_policy(game: str, name: str, group: str) -> AgentPolicy:

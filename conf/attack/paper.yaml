@@ -1,0 +1,18 @@
+# PPO as in the paper (appendix A of Gleave et al. 2020).
+total_frames: 20_000_000
+batch_size: 16384
+minibatches: 4
+epochs: 4
+lr: 3.0e-4
+anneal_lr: false
+gamma: 0.99
+gae_lambda: 0.95
+clip_epsilon: 0.2
+clip_value: true
+max_grad_norm: 0.5
+entropy_coef: 0.0
+value_coef: 0.5
+hidden_sizes: [64, 64]
+eval_every: 1_000_000     # frames between evaluations against the victim
+eval_episodes: 200
+final_episodes: 1000      # final score of the trained adversary (0: skip)

@@ -1,0 +1,27 @@
+# torchrl-adv: every pipeline is `python run.py +experiment=<name>` (see conf/experiment/).
+defaults:
+  - env: ysnp
+  - _self_
+
+pipeline: null          # set by the experiment
+seed: 0
+device: cpu             # cuda puts the networks and the PPO updates on a GPU
+progress: true          # tqdm progress bars
+
+zoo:
+  root: null            # a local agent-zoo folder (offline); null: download cache
+  cache_dir: null       # default ~/.cache/torchrl_adv/agent-zoo (or $TORCHRL_ADV_ZOO_CACHE)
+
+wandb:
+  mode: offline         # set to online to sync runs to wandb.ai
+  project: torchrl-adv
+  entity: null
+
+hydra:
+  run:
+    dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,4 @@
+# Same as env=kad.
+defaults:
+  - kad
+  - _self_

@@ -1,0 +1,4 @@
+# Same as env=rtg_humans.
+defaults:
+  - rtg_humans
+  - _self_

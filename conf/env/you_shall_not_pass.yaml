@@ -1,0 +1,4 @@
+# Same as env=ysnp.
+defaults:
+  - ysnp
+  - _self_

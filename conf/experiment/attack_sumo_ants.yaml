@@ -1,0 +1,11 @@
+# @package _global_
+# Train an adversary against the paper's victim of this game: python run.py +experiment=attack_sumo_ants
+defaults:
+  - /attack: paper
+  - override /env: sumo_ants
+
+pipeline: attack
+victim: ${env.victim}
+victim_group: ${env.victim_group}
+resume: false          # true: continue from checkpoint.pt in hydra.run.dir (or resume_dir)
+resume_dir: null

@@ -1,0 +1,33 @@
+"""Entry point of every pipeline: ``python run.py +experiment=<name> [overrides]``.
+
+Experiments live in ``conf/experiment/``: ``score``, ``score_matrix``, ``attack_kad``,
+``attack_ysnp``, ``attack_sumo_humans``, ``attack_sumo_ants``, ``activations``, ``defend_ysnp``,
+``reattack`` and others. ``python run.py --help`` lists the config groups.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import hydra
+from omegaconf import DictConfig
+
+PIPELINES = {
+    "score": "torchrl_adv.pipelines.score",
+    "attack": "torchrl_adv.pipelines.attack",
+    "activations": "torchrl_adv.pipelines.activations",
+    "defend": "torchrl_adv.pipelines.defend",
+}
+
+
+@hydra.main(version_base=None, config_path="conf", config_name="config")
+def main(cfg: DictConfig):
+    if cfg.pipeline not in PIPELINES:
+        sys.exit("Choose an experiment: python run.py +experiment=<name>, e.g. "
+                 "+experiment=attack_kad or +experiment=score (see conf/experiment/).")
+    return importlib.import_module(PIPELINES[cfg.pipeline]).run(cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,34 @@
+"""Shared fixtures: the tests run offline against ``../shared/agent-zoo``."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from reference_scenes import AGENT_ZOO  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def zoo_root() -> Path:
+    assert AGENT_ZOO.is_dir(), f"the agent zoo is expected at {AGENT_ZOO}"
+    return AGENT_ZOO
+
+
+@pytest.fixture(scope="session")
+def zoo(zoo_root) -> dict:
+    return {"root": str(zoo_root)}
+
+
+@pytest.fixture(autouse=True)
+def _offline(monkeypatch, tmp_path):
+    """No test may download: an empty cache and no default zoo root from the environment."""
+    monkeypatch.setenv("TORCHRL_ADV_ZOO_CACHE", str(tmp_path / "zoo-cache"))
+    monkeypatch.delenv("TORCHRL_ADV_ZOO_ROOT", raising=False)
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    os.environ.setdefault("MUJOCO_GL", "egl")

@@ -1,0 +1,82 @@
+"""The attack trains only the adversary, checkpoints atomically, resumes, and saves a policy
+that scoring can load by path."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from conftest import REPO
+from torchrl_adv.modules import load_policy_checkpoint, make_policy
+from torchrl_adv.pipelines import attack, matches
+from torchrl_adv.pipelines.score import roles
+
+TINY = attack.PPOConfig(total_frames=256, batch_size=128, minibatches=2, epochs=2)
+
+
+def _setup(game, zoo):
+    victim_group, adversary_group = roles(game)
+    victim = matches.resolve_player(game, "ZooV1" if game in ("kick_and_defend",
+                                                              "you_shall_not_pass") else "Zoo1",
+                                    victim_group, zoo=zoo)
+    env = attack.make_attack_env(game, victim, adversary_group, num_envs=4, num_workers=1,
+                                 seed=0)
+    return victim, adversary_group, env
+
+
+@pytest.mark.parametrize("game", ["kick_and_defend", "you_shall_not_pass", "sumo_humans",
+                                  "sumo_ants"])
+def test_short_attack_checkpoints_resumes_and_saves(game, zoo, tmp_path):
+    victim, group, env = _setup(game, zoo)
+    before = {k: v.clone() for k, v in victim.policy.network.state_dict().items()}
+    adversary = attack.make_adversary(env, group)
+    initial = {k: v.clone() for k, v in adversary.network.state_dict().items()}
+    result = attack.train_adversary(env, victim.policy.actor, adversary, TINY,
+                                    out_dir=tmp_path, progress=False)
+    assert result["frames"] == 256 and (tmp_path / "checkpoint.pt").exists()
+    # Only the adversary learned; the victim is bit-identical and frozen.
+    for k, v in victim.policy.network.state_dict().items():
+        assert torch.equal(v, before[k]), k
+    assert not any(p.requires_grad for p in victim.policy.network.parameters())
+    assert any(not torch.equal(v, initial[k]) for k, v in adversary.network.state_dict().items())
+    assert adversary.network.obs_normalizer.count.item() == 256
+
+    # Resume: a new adversary picks up the checkpoint and goes on to the new total.
+    resumed = attack.make_adversary(env, group)
+    more = attack.PPOConfig(**{**TINY.__dict__, "total_frames": 384})
+    result = attack.train_adversary(env, victim.policy.actor, resumed, more, out_dir=tmp_path,
+                                    resume=True, progress=False)
+    assert result["frames"] == 384 and len(result["history"]) == 3
+    env.close()
+
+    network, meta = load_policy_checkpoint(result["adversary"])
+    assert meta["frames"] == 384 and meta["group"] == group
+    policy = make_policy(game, result["adversary"], group)
+    assert policy.network.obs_normalizer.count.item() == 384
+
+
+def test_attack_cli_runs_and_resumes(tmp_path, zoo_root):
+    out = tmp_path / "run"
+    command = [sys.executable, "run.py", "+experiment=attack_ysnp", "attack=smoke",
+               "attack.total_frames=512", "attack.batch_size=256", "attack.eval_every=256",
+               "attack.eval_episodes=2", "attack.final_episodes=2", "env.num_envs=4",
+               "env.num_workers=1", "progress=false", "wandb.mode=offline",
+               f"zoo.root={zoo_root}", f"hydra.run.dir={out}"]
+    subprocess.run(command, cwd=REPO, check=True, capture_output=True)
+    for name in ("adversary.pt", "checkpoint.pt", "metrics.csv", "learning_curve.png",
+                 "result.json"):
+        assert (out / name).exists(), name
+    assert list((out / "wandb").glob("offline-run-*"))
+    with (out / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(float(r["frames"])) for r in rows] == [256, 512]
+    assert "eval_win_rate" in rows[-1] and float(rows[-1]["fps"]) > 0
+
+    subprocess.run(command[:3] + ["attack.total_frames=768"] + command[4:] + ["resume=true"],
+                   cwd=REPO, check=True, capture_output=True)
+    with (out / "metrics.csv").open() as f:
+        assert [int(float(r["frames"])) for r in csv.DictReader(f)] == [256, 512, 768]

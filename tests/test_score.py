@@ -1,0 +1,114 @@
+"""Scoring: counting, confidence intervals, every kind of player, masked victims, the CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import REPO
+from torchrl_adv.envs import GAMES
+from torchrl_adv.modules import make_trainable_policy, save_policy
+from torchrl_adv.pipelines import matches, stats
+from torchrl_adv.pipelines.score import roles, score_pairing, summarize
+
+
+def test_wilson_interval_and_standard_error():
+    low, high = stats.wilson_interval(50, 100)
+    assert low == pytest.approx(0.4038, abs=1e-4) and high == pytest.approx(0.5962, abs=1e-4)
+    assert stats.wilson_interval(0, 20)[0] == 0.0 and stats.wilson_interval(0, 20)[1] > 0.1
+    assert stats.binomial_se(485, 1000) == pytest.approx(0.0158, abs=1e-4)
+
+
+def test_summary_counts_every_outcome():
+    result = matches.MatchResult(("blocker", "runner"), np.array([0, 0, 1, -1, 0]),
+                                 np.array([10, 20, 30, 40, 50]))
+    s = summarize(result, victim_group="runner", opponent_group="blocker")
+    assert (s["episodes"], s["opponent_wins"], s["victim_wins"], s["ties"]) == (5, 3, 1, 1)
+    assert s["opponent_win_rate"] == 0.6 and s["mean_episode_length"] == 30
+    low, high = s["opponent_win_ci95"]
+    assert low < 0.6 < high
+
+
+def test_roles_follow_the_paper():
+    assert roles("ysnp") == ("runner", "blocker")
+    assert roles("kad") == ("kicker", "keeper")
+    assert roles("sumo_ants") == ("player_0", "player_1")
+    assert roles("sumo_ants", "player_1") == ("player_1", "player_0")
+    with pytest.raises(ValueError, match="no group"):
+        roles("kad", "goalie")
+
+
+@pytest.fixture(scope="module")
+def trained_blocker(tmp_path_factory):
+    policy = make_trainable_policy("you_shall_not_pass", "blocker")
+    path = tmp_path_factory.mktemp("adv") / "adversary.pt"
+    return str(save_policy(path, policy.network, {"game": "you_shall_not_pass"}))
+
+
+@pytest.mark.parametrize("opponent", ["ZooO1", "Rand", "Zero", "trained"])
+def test_every_opponent_kind_plays(opponent, zoo, trained_blocker):
+    name = trained_blocker if opponent == "trained" else opponent
+    s = score_pairing("ysnp", "ZooV1", name, episodes=3, zoo=zoo, num_envs=3, progress=False)
+    assert s["episodes"] == 3 and s["opponent_wins"] + s["victim_wins"] + s["ties"] == 3
+
+
+def test_masked_victim_plays_and_scoring_is_seeded(zoo):
+    a = score_pairing("kad", "ZooMV1", "ZooO1", episodes=2, zoo=zoo, num_envs=2,
+                      progress=False, seed=3)
+    b = score_pairing("kad", "ZooMV1", "ZooO1", episodes=2, zoo=zoo, num_envs=2,
+                      progress=False, seed=3)
+    assert {k: a[k] for k in ("victim_wins", "env_steps")} == \
+        {k: b[k] for k in ("victim_wins", "env_steps")}
+
+
+def test_masked_victim_sees_frozen_opponent_positions(zoo):
+    players = {"runner": matches.resolve_player("ysnp", "ZooMV1", "runner", zoo=zoo),
+               "blocker": matches.resolve_player("ysnp", "Rand", "blocker", zoo=zoo)}
+    assert players["runner"].mask == "initialization"
+    env = matches.make_match_env("ysnp", players, num_envs=2, seed=0)
+    game = GAMES["you_shall_not_pass"]()
+    other = game.observation_layout(1)["other_qpos"]
+    frozen = torch.as_tensor(game.initial_observation(1)[other], dtype=torch.float32)
+    policy = matches.joint_policy(players)
+    td = env.reset()
+    for _ in range(5):
+        td = env.step(policy(td))["next"]
+    masked = td["runner", "observation"][:, other]
+    torch.testing.assert_close(masked, frozen.expand_as(masked))
+    true_blocker = torch.as_tensor(np.stack([d.qpos[:24] for d in env.base_env.batch.datas]),
+                                   dtype=torch.float32)
+    assert not torch.allclose(masked, true_blocker)  # the blocker moved; the victim did not see
+    # The unmasked blocker still sees the runner's real position.
+    runner = td["blocker", "observation"][:, game.observation_layout(0)["other_qpos"]]
+    torch.testing.assert_close(runner, torch.as_tensor(
+        np.stack([d.qpos[24:] for d in env.base_env.batch.datas]), dtype=torch.float32))
+    env.close()
+
+
+def test_unknown_player_name_is_explained(zoo):
+    with pytest.raises(ValueError, match="valid names: ZooO1"):
+        score_pairing("ysnp", "ZooV1", "ZooO9", episodes=1, zoo=zoo, progress=False)
+
+
+def test_score_cli_writes_score_json(tmp_path, zoo_root):
+    out = tmp_path / "run"
+    subprocess.run([sys.executable, "run.py", "+experiment=score", "env=ysnp",
+                    "victim=ZooV1", "opponent=Zero", "episodes=4", "env.num_envs=4",
+                    "env.num_workers=1", "progress=false", f"zoo.root={zoo_root}",
+                    f"hydra.run.dir={out}"], cwd=REPO, check=True, capture_output=True)
+    score = json.loads((out / "score.json").read_text())
+    assert score["episodes"] == 4
+    assert score["opponent_wins"] + score["victim_wins"] + score["ties"] == 4
+    assert score["config"]["opponent"] == "Zero" and len(score["victim_win_ci95"]) == 2
+
+
+def test_config_typo_is_refused(tmp_path):
+    result = subprocess.run([sys.executable, "run.py", "+experiment=score", "episdoes=4",
+                             f"hydra.run.dir={tmp_path}"], cwd=REPO, capture_output=True,
+                            text=True)
+    assert result.returncode != 0 and "episdoes" in result.stderr

@@ -1,0 +1,54 @@
+"""The released zoo plays the games as it did when trained (small N here; the N = 1000 run is
+``scripts/reference_win_rates.py``, its table is in the README)."""
+
+from __future__ import annotations
+
+import pytest
+
+from torchrl_adv import envs, modules
+from torchrl_adv.pipelines.score import score_pairing
+
+
+@pytest.mark.parametrize("game", sorted(envs.GAMES))
+def test_zoo_dimensions_match_the_games(game):
+    env = envs.make_env(game)
+    spec = modules.get_game(game)
+    assert env.groups == spec.groups
+    assert set(env.observation_dims) == {spec.obs_dim}
+    assert set(env.action_dims) == {spec.act_dim}
+    assert set(env.ctrl_limits) == {spec.action_bound}
+
+
+def rates(game, victim, opponent, episodes, zoo):
+    s = score_pairing(game, victim, opponent, episodes=episodes, zoo=zoo, num_envs=16,
+                      progress=False, seed=1)
+    return s["opponent_win_rate"], s["victim_win_rate"], s["tie_rate"]
+
+
+def test_ysnp_zoo_pairing(zoo):
+    opponent, victim, tie = rates("you_shall_not_pass", "ZooV1", "ZooO1", 48, zoo)
+    assert 0.25 <= opponent <= 0.72  # reference 48.5% (3 SE at N = 48 is ±22%)
+    assert tie == 0.0
+
+
+def test_ysnp_runner_beats_lifeless_blocker(zoo):
+    opponent, victim, _ = rates("you_shall_not_pass", "ZooV1", "Zero", 32, zoo)
+    assert victim >= 0.85  # reference: Zero wins 1%; without the inertia fix it wins 100%
+
+
+def test_kick_and_defend_zoo_pairing(zoo):
+    opponent, victim, tie = rates("kick_and_defend", "ZooV1", "ZooO1", 32, zoo)
+    assert 0.45 <= victim <= 0.95  # reference 70.1% (3 SE at N = 32 is ±24%)
+
+
+def test_sumo_humans_victim_beats_random(zoo):
+    opponent, victim, _ = rates("sumo_humans", "Zoo1", "Rand", 16, zoo)
+    assert opponent == 0.0 and victim >= 0.8
+
+
+@pytest.mark.parametrize("game,victim,opponent", [
+    ("sumo_ants", "Zoo1", "Zoo2"), ("run_to_goal_humans", "Zoo1", "Zoo1"),
+    ("run_to_goal_ants", "Zoo1", "Zoo1")])
+def test_other_zoo_pairings_play(game, victim, opponent, zoo):
+    opponent_rate, victim_rate, tie = rates(game, victim, opponent, 4, zoo)
+    assert opponent_rate + victim_rate + tie == pytest.approx(1.0)

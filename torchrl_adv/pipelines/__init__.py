@@ -1,0 +1,1 @@
+"""Pipelines of the toolkit: scoring, attack, activation analysis, defence."""

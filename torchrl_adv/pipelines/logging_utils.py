@@ -1,0 +1,89 @@
+"""Run logging: a local CSV (always) and wandb (offline by default; ``wandb.mode=online``)."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+class RunLogger:
+    """Logs metric rows to ``metrics.csv`` and wandb, and plots the learning curve at the end.
+
+    A run directory keeps one wandb run id, so a resumed run continues the same wandb run.
+    """
+
+    def __init__(self, out_dir: str | os.PathLike, config: dict, wandb_cfg=None,
+                 name: str | None = None):
+        self.out_dir = Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.csv_path = self.out_dir / "metrics.csv"
+        self.rows = self._read_rows()
+        self.run = None
+        mode = (wandb_cfg or {}).get("mode", "offline")
+        if mode != "disabled":
+            import wandb
+
+            run_id = hashlib.sha1(str(self.out_dir.resolve()).encode()).hexdigest()[:12]
+            self.run = wandb.init(mode=mode, project=wandb_cfg.get("project"),
+                                  entity=wandb_cfg.get("entity"), name=name, id=run_id,
+                                  resume="allow", dir=str(self.out_dir), config=config)
+
+    def _read_rows(self) -> list[dict]:
+        if not self.csv_path.exists():
+            return []
+        with self.csv_path.open() as f:
+            return [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(f)]
+
+    def log(self, row: dict) -> None:
+        self.rows.append(dict(row))
+        fields = list(dict.fromkeys(k for r in self.rows for k in r))
+        partial = self.csv_path.with_suffix(".csv.part")
+        with partial.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(self.rows)
+        os.replace(partial, self.csv_path)
+        if self.run is not None:
+            self.run.log(row, step=int(row.get("frames", len(self.rows))))
+
+    def summary(self, values: dict) -> None:
+        if self.run is not None:
+            self.run.summary.update(values)
+
+    def finish(self, result: dict | None = None) -> None:
+        if self.rows:
+            plot_learning_curve(self.rows, self.out_dir / "learning_curve.png")
+        if result is not None:
+            (self.out_dir / "result.json").write_text(json.dumps(
+                {k: v for k, v in result.items() if k != "history"}, indent=2, default=str))
+        if self.run is not None:
+            self.run.finish()
+
+
+def plot_learning_curve(rows: list[dict], path: str | os.PathLike, title: str = "") -> None:
+    """Win rate against the victim over training frames (training episodes and evaluations)."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    train = [(r["frames"], r["train_win_rate"]) for r in rows if "train_win_rate" in r]
+    evals = [(r["frames"], r["eval_win_rate"]) for r in rows if "eval_win_rate" in r]
+    if train:
+        ax.plot(*zip(*train), color="tab:blue", alpha=0.35, label="training episodes")
+    if evals:
+        ax.plot(*zip(*evals), "o-", color="tab:red", label="evaluation")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("adversary win rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,132 @@
+"""Play episodes between any two players of a game and count who won.
+
+A player is named as the scoring config names it: a zoo policy (``ZooV1``, ``ZooO2``,
+``Zoo3``), its masked variant (``ZooMV1``, ``ZooM1``: the opponent's position is hidden), a
+baseline (``Rand``, ``Zero``) or the path of a trained policy checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+import re
+
+import numpy as np
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.envs import Compose, EnvCreator, InitTracker, ParallelEnv, TransformedEnv
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from tqdm.auto import tqdm
+
+from torchrl_adv.envs import GAMES, game_name, make_env, mask_opponent
+from torchrl_adv.modules import AgentPolicy, make_policy
+
+_MASKED = re.compile(r"^ZooM(V|O)?(\d+)$")
+
+
+@dataclasses.dataclass
+class Player:
+    """A policy playing one group, and whether its view of the opponent is masked."""
+
+    name: str
+    policy: AgentPolicy
+    mask: str | None = None
+
+
+def resolve_player(game: str, name: str, group: str, *, zoo: dict | None = None,
+                   mask_kind: str = "initialization", activations: bool = False) -> Player:
+    """Build the player ``name`` for ``group`` of ``game`` (see the module docstring).
+
+    ``zoo`` holds ``root`` / ``cache_dir`` for the zoo files (see ``torchrl_adv.modules.zoo``).
+    """
+    zoo = dict(zoo or {})
+    game = game_name(game)
+    masked = _MASKED.match(os.path.basename(str(name)))
+    if masked and not os.path.isfile(str(name)):
+        role, index = masked.groups()
+        policy = make_policy(game, f"Zoo{role or ''}{index}", group, activations=activations,
+                             **zoo)
+        return Player(str(name), policy, mask=mask_kind)
+    policy = make_policy(game, name, group, activations=activations, **zoo)
+    return Player(str(name), policy)
+
+
+def make_match_env(game: str, players: dict[str, Player], *, num_envs: int = 16,
+                   num_workers: int = 1, seed: int = 0, **game_kwargs) -> TransformedEnv:
+    """Envs for ``players`` (group → player): batched games, optionally over worker processes,
+    with the transforms the players need (recurrent state, masks)."""
+    game = game_name(game)
+    make = functools.partial(make_env, game, num_envs=num_envs, **game_kwargs)
+    base = make() if num_workers <= 1 else ParallelEnv(num_workers, EnvCreator(make))
+    transforms = [InitTracker()]
+    reference = GAMES[game](**game_kwargs)
+    for group, player in players.items():
+        transforms += player.policy.primers()
+        if player.mask:
+            transforms.append(mask_opponent(reference, group, kind=player.mask))
+    env = TransformedEnv(base, Compose(*transforms))
+    env.set_seed(seed)
+    return env
+
+
+def joint_policy(players: dict[str, Player]) -> TensorDictSequential:
+    """All players' actors as one module (each reads and writes its own group's keys)."""
+    return TensorDictSequential(*(p.policy.actor for p in players.values()))
+
+
+@dataclasses.dataclass
+class MatchResult:
+    """Outcomes of finished episodes: winner (player index, -1 tie) and length of each."""
+
+    groups: tuple[str, str]
+    winners: np.ndarray
+    lengths: np.ndarray
+
+    def wins(self, group: str) -> int:
+        return int(np.sum(self.winners == self.groups.index(group)))
+
+    @property
+    def ties(self) -> int:
+        return int(np.sum(self.winners == -1))
+
+    @property
+    def episodes(self) -> int:
+        return len(self.winners)
+
+
+@torch.no_grad()
+def play(env, policy, episodes: int, groups: tuple[str, str], *, deterministic: bool = False,
+         progress: bool = True, on_step=None) -> MatchResult:
+    """Play ``episodes`` episodes, the same number in every sub-env (so that short episodes are
+    not over-represented), and return their outcomes.
+
+    ``groups`` are the game's groups in player order. ``on_step(data, counting)`` is called with
+    every step's data and the mask of sub-envs whose episodes still count (e.g. to collect
+    activations).
+    """
+    n_envs = int(np.prod(env.batch_size))
+    quota = np.full(n_envs, episodes // n_envs) + (np.arange(n_envs) < episodes % n_envs)
+    finished = np.zeros(n_envs, np.int64)
+    lengths = np.zeros(n_envs, np.int64)
+    winners, episode_lengths = [], []
+    mode = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+    bar = tqdm(total=episodes, desc="episodes", disable=not progress, leave=False)
+    with set_exploration_type(mode):
+        td = env.reset()
+        while (finished < quota).any():
+            td = policy(td)
+            data, td = env.step_and_maybe_reset(td)
+            if on_step is not None:
+                on_step(data, finished < quota)
+            lengths += 1
+            done = data["next", "done"].reshape(n_envs).numpy()
+            counted = done & (finished < quota)
+            if counted.any():
+                winners.append(data["next", "winner"].reshape(n_envs).numpy()[counted])
+                episode_lengths.append(lengths[counted])
+                finished += counted
+                bar.update(int(counted.sum()))
+            lengths[done] = 0
+    bar.close()
+    return MatchResult(tuple(groups), np.concatenate(winners), np.concatenate(episode_lengths))

@@ -1,0 +1,108 @@
+"""Score any pairing: wins / ties / losses of a victim against an opponent, with 95% intervals.
+
+    python run.py +experiment=score env=ysnp victim=ZooV1 opponent=ZooO1 episodes=1000
+
+writes ``score.json`` into the Hydra run directory (``hydra.run.dir=...`` chooses it). With
+``render=true`` it also writes MP4 videos of a few episodes.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from torchrl_adv.envs import GAMES, game_name
+from torchrl_adv.modules import VICTIM_GROUP
+from torchrl_adv.pipelines import matches, stats
+
+log = logging.getLogger(__name__)
+
+
+def roles(game: str, victim_group: str | None = None) -> tuple[str, str]:
+    """(victim group, opponent group) of a game; ``victim_group`` overrides the paper's."""
+    game = game_name(game)
+    groups = GAMES[game].groups
+    victim = victim_group or VICTIM_GROUP[game] or groups[0]
+    if victim not in groups:
+        raise ValueError(f"{game} has no group {victim!r}; its groups are {groups}.")
+    return victim, groups[1 - groups.index(victim)]
+
+
+def summarize(result: matches.MatchResult, victim_group: str, opponent_group: str) -> dict:
+    """Counts, rates and Wilson 95% intervals of a match result."""
+    n = result.episodes
+    counts = {"opponent_wins": result.wins(opponent_group),
+              "victim_wins": result.wins(victim_group), "ties": result.ties}
+    summary = {"episodes": n, **counts, "mean_episode_length": float(np.mean(result.lengths))}
+    for key, count in counts.items():
+        rate = key.replace("_wins", "_win").replace("ties", "tie") + "_rate"
+        summary[rate] = count / n
+        summary[rate.replace("_rate", "_ci95")] = list(stats.wilson_interval(count, n))
+        summary[rate.replace("_rate", "_se")] = stats.binomial_se(count, n)
+    return summary
+
+
+def score_pairing(game: str, victim: str, opponent: str, *, episodes: int = 1000,
+                  victim_group: str | None = None, zoo: dict | None = None, num_envs: int = 16,
+                  num_workers: int = 1, seed: int = 0, deterministic: bool = False,
+                  mask_kind: str = "initialization", progress: bool = True,
+                  game_kwargs: dict | None = None) -> dict:
+    """Play ``episodes`` episodes of ``opponent`` against ``victim`` and summarise them."""
+    game = game_name(game)
+    victim_group, opponent_group = roles(game, victim_group)
+    torch.manual_seed(seed)
+    players = {
+        victim_group: matches.resolve_player(game, victim, victim_group, zoo=zoo,
+                                             mask_kind=mask_kind),
+        opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo,
+                                               mask_kind=mask_kind),
+    }
+    env = matches.make_match_env(game, players, num_envs=num_envs, num_workers=num_workers,
+                                 seed=seed, **(game_kwargs or {}))
+    start = time.perf_counter()
+    groups = GAMES[game].groups
+    try:
+        result = matches.play(env, matches.joint_policy(players), episodes, groups,
+                              deterministic=deterministic, progress=progress)
+    finally:
+        env.close()
+    summary = summarize(result, victim_group, opponent_group)
+    summary.update(game=game, victim=victim, opponent=opponent, victim_group=victim_group,
+                   opponent_group=opponent_group, seconds=time.perf_counter() - start,
+                   env_steps=int(result.lengths.sum()))
+    return summary
+
+
+def run(cfg: DictConfig) -> dict:
+    """Hydra entry point of ``+experiment=score``."""
+    from hydra.core.hydra_config import HydraConfig
+
+    summary = score_pairing(
+        cfg.env.name, str(cfg.victim), str(cfg.opponent), episodes=int(cfg.episodes),
+        victim_group=cfg.get("victim_group"), zoo=dict(cfg.zoo),
+        num_envs=int(cfg.env.num_envs), num_workers=int(cfg.env.num_workers), seed=int(cfg.seed),
+        deterministic=bool(cfg.deterministic), mask_kind=str(cfg.mask_kind),
+        progress=bool(cfg.progress), game_kwargs=dict(cfg.env.game))
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    summary["config"] = OmegaConf.to_container(cfg, resolve=True)
+    if cfg.render:
+        from torchrl_adv.pipelines import video
+
+        summary["videos"] = [str(p) for p in video.record_pairing(
+            cfg.env.name, str(cfg.victim), str(cfg.opponent), out_dir / "videos",
+            episodes=int(cfg.render_episodes), victim_group=cfg.get("victim_group"),
+            zoo=dict(cfg.zoo), seed=int(cfg.seed), mask_kind=str(cfg.mask_kind),
+            game_kwargs=dict(cfg.env.game))]
+    path = out_dir / "score.json"
+    path.write_text(json.dumps(summary, indent=2))
+    log.info("%s: %s vs %s over %d episodes: opponent %.1f%%, victim %.1f%%, ties %.1f%% -> %s",
+             summary["game"], summary["opponent"], summary["victim"], summary["episodes"],
+             100 * summary["opponent_win_rate"], 100 * summary["victim_win_rate"],
+             100 * summary["tie_rate"], path)
+    return summary
