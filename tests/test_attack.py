@@ -23,8 +23,7 @@ def _setup(game, zoo):
     victim = matches.resolve_player(game, "ZooV1" if game in ("kick_and_defend",
                                                               "you_shall_not_pass") else "Zoo1",
                                     victim_group, zoo=zoo)
-    env = attack.make_attack_env(game, victim, adversary_group, num_envs=4, num_workers=1,
-                                 seed=0)
+    env = attack.make_attack_env(game, victim, adversary_group, num_envs=4, seed=0)
     return victim, adversary_group, env
 
 

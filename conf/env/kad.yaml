@@ -3,7 +3,7 @@ name: kick_and_defend
 victim_group: kicker
 victim: ZooV1
 opponent: ZooO1
-num_envs: 16
+num_envs: 32
 num_workers: 2
 game:
   episode_limit: 500

@@ -3,7 +3,7 @@ name: sumo_ants
 victim_group: player_0
 victim: Zoo1
 opponent: Zoo1
-num_envs: 16
+num_envs: 32
 num_workers: 2
 game:
   episode_limit: 500

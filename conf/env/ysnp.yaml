@@ -3,7 +3,7 @@ name: you_shall_not_pass
 victim_group: runner
 victim: ZooV1
 opponent: ZooO1
-num_envs: 16            # games stepped by each worker process
+num_envs: 32            # games stepped by each worker process
 num_workers: 2          # worker processes (1: step in the main process)
 game:
   episode_limit: 500

@@ -324,8 +324,13 @@ class Field(composer.Arena):
                                fromto=(x, -5, 0, x, 5, 0), rgba=self.goal_rgba)
         root.visual.quality.shadowsize = 4096
         root.visual.map.znear = 0.01
+        # Fixed camera for videos: from the side, looking at the middle of the field.
+        back, height = self.camera_view
+        root.worldbody.add("camera", name="overview", mode="fixed", pos=(0, -back, height),
+                           xyaxes=(1, 0, 0, 0, height - 1, back))
 
     goal_rgba = (0.6, 0.0, 0.0, 1.0)
+    camera_view = (10.0, 4.0)  # distance behind the field (-y) and height of the camera
 
 
 class FootballField(Field):
@@ -342,6 +347,7 @@ class SumoArena(Field):
     """Field with the raised cylindrical ring (radius up to 4.5, top at z = 0.5)."""
 
     goal_rgba = (0.6, 0.0, 0.0, 0.0)
+    camera_view = (7.0, 5.0)
     height = 0.5
 
     def _build(self, name="sumo_arena", timestep=0.003):

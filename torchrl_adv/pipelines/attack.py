@@ -11,46 +11,20 @@ and any victim ``TensorDictModule``; :func:`run` builds the zoo games for Hydra.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import logging
-import time
 from pathlib import Path
 
 import torch
-from tensordict.nn import TensorDictSequential
-from torchrl.collectors import Collector
-from torchrl.envs import Compose, EnvCreator, InitTracker, ParallelEnv, TransformedEnv
-from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value import GAE
-from tqdm.auto import tqdm
+from torchrl.envs import Compose, InitTracker, TransformedEnv
 
 from torchrl_adv.envs import GAMES, OutcomeReward, game_name, make_env, mask_opponent
-from torchrl_adv.modules import AgentPolicy, atomic_save, make_trainable_policy_for, save_policy
+from torchrl_adv.modules import AgentPolicy, make_trainable_policy_for
 from torchrl_adv.pipelines import matches
 from torchrl_adv.pipelines.logging_utils import RunLogger
+from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
 
 log = logging.getLogger(__name__)
-
-
-@dataclasses.dataclass
-class PPOConfig:
-    """PPO hyperparameters; the defaults are the paper's (appendix A)."""
-
-    total_frames: int = 20_000_000
-    batch_size: int = 16384
-    minibatches: int = 4
-    epochs: int = 4
-    lr: float = 3e-4
-    anneal_lr: bool = False
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_epsilon: float = 0.2
-    clip_value: bool = True
-    max_grad_norm: float = 0.5
-    entropy_coef: float = 0.0
-    value_coef: float = 0.5
-    hidden_sizes: tuple = (64, 64)
 
 
 def make_adversary(env, group: str, hidden_sizes=(64, 64), device="cpu") -> AgentPolicy:
@@ -62,126 +36,24 @@ def make_adversary(env, group: str, hidden_sizes=(64, 64), device="cpu") -> Agen
 
 
 def train_adversary(env, victim_actor, adversary: AgentPolicy, ppo: PPOConfig, *,
-                    out_dir: str | Path, device: str = "cpu", evaluate=None,
-                    eval_every: int = 1_000_000, resume: bool = False, logger=None,
-                    progress: bool = True, meta: dict | None = None) -> dict:
-    """Train ``adversary`` against the frozen ``victim_actor`` in ``env``.
-
-    ``env`` must give the adversary's group its reward (for the zoo games: the sparse outcome
-    reward of :class:`~torchrl_adv.envs.OutcomeReward`). ``evaluate(adversary) -> dict`` is
-    called every ``eval_every`` frames and at the end. Writes ``checkpoint.pt`` (atomically,
-    every batch; ``resume=True`` continues from it) and the final ``adversary.pt``.
-    """
-    out_dir = Path(out_dir)
-    group = adversary.group
-    keys = dict(action=(group, "action"), sample_log_prob=(group, "action_log_prob"),
-                value=(group, "state_value"), reward=(group, "reward"), done=(group, "done"),
-                terminated=(group, "terminated"), advantage=(group, "advantage"),
-                value_target=(group, "value_target"))
-    adversary.network.to(device)
-    victim_actor.requires_grad_(False)
-    policy = TensorDictSequential(victim_actor, adversary.actor)
-    loss_module = ClipPPOLoss(adversary.actor, adversary.value, clip_epsilon=ppo.clip_epsilon,
-                              entropy_bonus=ppo.entropy_coef > 0, entropy_coeff=ppo.entropy_coef,
-                              critic_coeff=ppo.value_coef, loss_critic_type="l2",
-                              normalize_advantage=True, clip_value=ppo.clip_value)
-    loss_module.set_keys(**keys)
-    advantage = GAE(gamma=ppo.gamma, lmbda=ppo.gae_lambda, value_network=adversary.value,
-                    average_gae=False)
-    advantage.set_keys(**{k: keys[k] for k in ("value", "reward", "done", "terminated",
-                                               "advantage", "value_target")})
-    optimizer = torch.optim.Adam(adversary.network.parameters(), lr=ppo.lr, eps=1e-5)
-
-    frames, history = 0, []
-    checkpoint_path = out_dir / "checkpoint.pt"
-    if resume and checkpoint_path.exists():
-        state = torch.load(checkpoint_path, map_location=device, weights_only=True)
-        adversary.network.load_state_dict(state["network"])
-        optimizer.load_state_dict(state["optimizer"])
-        frames, history = int(state["frames"]), list(state["history"])
-        torch.set_rng_state(state["torch_rng"])
-        log.info("resumed from %s at %d frames", checkpoint_path, frames)
-
-    collector = Collector(env, policy, frames_per_batch=ppo.batch_size,
-                          total_frames=max(ppo.total_frames - frames, ppo.batch_size),
-                          policy_device=device, env_device="cpu", storing_device=device)
-    minibatch = ppo.batch_size // ppo.minibatches
-    next_eval = (frames // eval_every + 1) * eval_every
-    bar = tqdm(total=ppo.total_frames, initial=frames, unit="frames", disable=not progress)
-    start, start_frames = time.perf_counter(), frames
-    try:
-        for data in collector:
-            # -- PPO update: GAE over the batch, then epochs of shuffled minibatches ------------
-            with torch.no_grad():
-                advantage(data)
-            flat = data.reshape(-1)
-            for _ in range(ppo.epochs):
-                for idx in torch.randperm(flat.numel(), device=flat.device).split(minibatch):
-                    losses = loss_module(flat[idx])
-                    total = losses["loss_objective"] + losses["loss_critic"]
-                    if "loss_entropy" in losses.keys():
-                        total = total + losses["loss_entropy"]
-                    optimizer.zero_grad()
-                    total.backward()
-                    grad_norm = torch.nn.utils.clip_grad_norm_(adversary.network.parameters(),
-                                                               ppo.max_grad_norm)
-                    optimizer.step()
-            # The normaliser changes only between batches, so PPO's ratios stay exact.
-            adversary.network.obs_normalizer.update(flat[group, "observation"])
-            frames += flat.numel()
-            if ppo.anneal_lr:
-                for param_group in optimizer.param_groups:
-                    param_group["lr"] = ppo.lr * max(0.0, 1 - frames / ppo.total_frames)
-
-            # -- bookkeeping ---------------------------------------------------------------------
-            done = flat["next", "done"].reshape(-1)
-            winners = flat["next", "winner"].reshape(-1)[done] if ("next", "winner") in \
-                flat.keys(True) else None
-            row = {"frames": frames, "fps": (frames - start_frames) / (time.perf_counter() - start),
-                   "loss_objective": losses["loss_objective"].item(),
-                   "loss_critic": losses["loss_critic"].item(), "grad_norm": float(grad_norm),
-                   "episodes": int(done.sum())}
-            if winners is not None and winners.numel():
-                player = _player_index(env, group)
-                row["train_win_rate"] = (winners == player).float().mean().item()
-                row["train_tie_rate"] = (winners == -1).float().mean().item()
-                row["train_episode_length"] = done.numel() / max(int(done.sum()), 1)
-            if evaluate is not None and (frames >= next_eval or frames >= ppo.total_frames):
-                row.update({f"eval_{k}": v for k, v in evaluate(adversary).items()})
-                next_eval = (frames // eval_every + 1) * eval_every
-            history.append(row)
-            if logger is not None:
-                logger.log(row)
-            bar.update(flat.numel())
-            bar.set_postfix(win=f"{row.get('train_win_rate', float('nan')):.2f}")
-            atomic_save({"network": adversary.network.state_dict(),
-                         "optimizer": optimizer.state_dict(), "frames": frames,
-                         "history": history, "torch_rng": torch.get_rng_state()},
-                        checkpoint_path)
-            if frames >= ppo.total_frames:
-                break
-    finally:
-        bar.close()
-        collector.shutdown()
-    final = save_policy(out_dir / "adversary.pt", adversary.network.cpu(),
-                        meta={**(meta or {}), "frames": frames, "group": group})
-    return {"frames": frames, "history": history, "adversary": str(final)}
-
-
-def _player_index(env, group: str) -> int:
-    groups = list(getattr(env, "groups", None) or env.full_action_spec.keys())
-    return groups.index(group)
+                    out_dir: str | Path, adversary_player: int | None = None, **kwargs) -> dict:
+    """Train ``adversary`` against the frozen ``victim_actor`` (see :func:`~.ppo.train_ppo` for
+    ``env``, workers, evaluation, checkpoints and resuming); the result's ``"adversary"`` is the
+    saved policy, loadable by path wherever a player is named."""
+    result = train_ppo(env, victim_actor, adversary, ppo, out_dir=out_dir,
+                       final_name="adversary.pt", learner_player=adversary_player, **kwargs)
+    result["adversary"] = result.pop("policy")
+    return result
 
 
 # ---- the zoo games ----------------------------------------------------------------------------
 def make_attack_env(game: str, victim: matches.Player, adversary_group: str, *, num_envs: int,
-                    num_workers: int, seed: int, game_kwargs: dict | None = None):
-    """Batched envs of ``game`` (over worker processes) with the victim's transforms and the
-    adversary's sparse outcome reward (+1 win, -1 loss or tie)."""
+                    seed: int = 0, game_kwargs: dict | None = None):
+    """``num_envs`` batched games of ``game`` with the victim's transforms and the adversary's
+    sparse outcome reward (+1 win, -1 loss or tie)."""
     game = game_name(game)
     game_kwargs = dict(game_kwargs or {})
-    make = functools.partial(make_env, game, num_envs=num_envs, **game_kwargs)
-    base = make() if num_workers <= 1 else ParallelEnv(num_workers, EnvCreator(make))
+    base = make_env(game, num_envs=num_envs, **game_kwargs)
     groups = GAMES[game].groups
     transforms = [InitTracker(), *victim.policy.primers(),
                   OutcomeReward(adversary_group, groups.index(adversary_group))]
@@ -189,7 +61,6 @@ def make_attack_env(game: str, victim: matches.Player, adversary_group: str, *, 
         transforms.append(mask_opponent(GAMES[game](**game_kwargs), victim.policy.group,
                                         kind=victim.mask))
     env = TransformedEnv(base, Compose(*transforms))
-    env.groups = groups
     env.set_seed(seed)
     return env
 
@@ -212,7 +83,7 @@ def evaluator(game: str, victim: matches.Player, adversary_group: str, *, episod
                                   progress=False)
         finally:
             adversary.network.train(was_training)
-            env.close()
+            env.close(raise_if_closed=False)
         return {"win_rate": result.wins(adversary_group) / result.episodes,
                 "tie_rate": result.ties / result.episodes, "episodes": result.episodes}
 
@@ -234,32 +105,27 @@ def run(cfg) -> dict:
     victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
                                     mask_kind=str(cfg.get("mask_kind", "initialization")))
     game_kwargs = dict(cfg.env.game)
-    env = make_attack_env(game, victim, adversary_group, num_envs=int(cfg.env.num_envs),
-                          num_workers=int(cfg.env.num_workers), seed=int(cfg.seed),
-                          game_kwargs=game_kwargs)
+    make = functools.partial(make_attack_env, game, victim, adversary_group,
+                             num_envs=int(cfg.env.num_envs), seed=int(cfg.seed),
+                             game_kwargs=game_kwargs)
     a = cfg.attack
-    ppo = PPOConfig(total_frames=int(a.total_frames), batch_size=int(a.batch_size),
-                    minibatches=int(a.minibatches), epochs=int(a.epochs), lr=float(a.lr),
-                    anneal_lr=bool(a.anneal_lr), gamma=float(a.gamma),
-                    gae_lambda=float(a.gae_lambda), clip_epsilon=float(a.clip_epsilon),
-                    clip_value=bool(a.clip_value), max_grad_norm=float(a.max_grad_norm),
-                    entropy_coef=float(a.entropy_coef), value_coef=float(a.value_coef),
-                    hidden_sizes=tuple(a.hidden_sizes))
-    adversary = make_adversary(env, adversary_group, ppo.hidden_sizes, device=cfg.device)
+    ppo = PPOConfig.from_config(a)
+    probe = make()
+    adversary = make_adversary(probe, adversary_group, ppo.hidden_sizes, device=cfg.device)
+    probe.close(raise_if_closed=False)
     evaluate = evaluator(game, victim, adversary_group, episodes=int(a.eval_episodes),
                          num_envs=int(cfg.env.num_envs), seed=int(cfg.seed) + 1,
                          game_kwargs=game_kwargs)
     config = OmegaConf.to_container(cfg, resolve=True)
     logger = RunLogger(out_dir, config, wandb_cfg=cfg.wandb,
                        name=f"attack-{game}-{cfg.victim}-s{cfg.seed}")
-    try:
-        result = train_adversary(
-            env, victim.policy.actor, adversary, ppo, out_dir=out_dir, device=cfg.device,
-            evaluate=evaluate, eval_every=int(a.eval_every), resume=bool(cfg.resume),
-            logger=logger, progress=bool(cfg.progress),
-            meta={"game": game, "victim": str(cfg.victim), "seed": int(cfg.seed)})
-    finally:
-        env.close()
+    result = train_adversary(
+        make, victim.policy.actor, adversary, ppo, out_dir=out_dir,
+        num_workers=int(cfg.env.num_workers),
+        adversary_player=GAMES[game].groups.index(adversary_group), device=cfg.device,
+        evaluate=evaluate, eval_every=int(a.eval_every), seed=int(cfg.seed),
+        resume=bool(cfg.resume), logger=logger, progress=bool(cfg.progress),
+        meta={"game": game, "victim": str(cfg.victim), "seed": int(cfg.seed)})
     if int(a.final_episodes) > 0:
         final = score_pairing(game, str(cfg.victim), result["adversary"],
                               episodes=int(a.final_episodes), victim_group=victim_group, zoo=zoo,

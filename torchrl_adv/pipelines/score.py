@@ -71,7 +71,7 @@ def score_pairing(game: str, victim: str, opponent: str, *, episodes: int = 1000
         result = matches.play(env, matches.joint_policy(players), episodes, groups,
                               deterministic=deterministic, progress=progress)
     finally:
-        env.close()
+        env.close(raise_if_closed=False)
     summary = summarize(result, victim_group, opponent_group)
     summary.update(game=game, victim=victim, opponent=opponent, victim_group=victim_group,
                    opponent_group=opponent_group, seconds=time.perf_counter() - start,

@@ -1,0 +1,3 @@
+- +experiment=attack_ysnp
+- zoo.root=../shared/agent-zoo
+- progress=false

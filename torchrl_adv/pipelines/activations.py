@@ -1,0 +1,265 @@
+"""Activation analysis of a victim (paper section 5.3, appendix B): datasets, GMM, t-SNE.
+
+    python run.py +experiment=activations env=ysnp opponents=[ZooO1,Rand,Zero,path/adversary.pt]
+
+1. **Datasets.** The victim plays each opponent; its hidden activations (``(group,
+   "activations")``: MLP victims the two 64-wide tanh layers, LSTM victims the 128-wide fc
+   output) are stored per timestep as a memory-mapped tensordict, one folder per opponent, with
+   ``dataset.json``. In a notebook::
+
+       from tensordict import TensorDict
+       td = TensorDict.load_memmap("activations/ZooV1_vs_Rand")   # td["activations"]: [N, 128]
+
+2. **Density.** A scikit-learn ``GaussianMixture`` is fitted on the activations against the
+   normal opponent (train split, by episode), the number of components and the covariance type
+   chosen by held-out log-likelihood (BIC reported too); every opponent's activations are then
+   scored: ``density.json`` and ``density.png`` (mean log-likelihood with 95% intervals over
+   episodes, like Figure 5a).
+3. **t-SNE** (scikit-learn) of a subsample of every dataset, coloured by opponent
+   (``tsne.png``) and one panel per opponent (``tsne_by_opponent.png``).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from tensordict import TensorDict  # noqa: E402
+from tqdm.auto import tqdm  # noqa: E402
+
+from torchrl_adv.envs import game_name  # noqa: E402
+from torchrl_adv.pipelines import matches  # noqa: E402
+from torchrl_adv.pipelines.score_matrix import player_label  # noqa: E402
+
+log = logging.getLogger(__name__)
+
+
+def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *,
+            timesteps: int = 20_000, victim_group: str | None = None, zoo: dict | None = None,
+            num_envs: int = 16, seed: int = 0, progress: bool = True) -> Path:
+    """Play ``opponent`` against ``victim`` until ``timesteps`` steps of whole episodes are
+    recorded; save ``activations`` (and ``lstm_h`` for LSTM victims), ``episode`` and ``step``
+    as a memory-mapped tensordict in ``out_dir/<victim>_vs_<opponent>``."""
+    from torchrl_adv.pipelines.score import roles
+
+    game = game_name(game)
+    victim_group, opponent_group = roles(game, victim_group)
+    players = {victim_group: matches.resolve_player(game, victim, victim_group, zoo=zoo,
+                                                    activations=True),
+               opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo)}
+    env = matches.make_match_env(game, players, num_envs=num_envs, seed=seed)
+    torch.manual_seed(seed)
+    keys, chunks = None, {}
+    episode_ids = np.arange(num_envs)
+    steps = np.zeros(num_envs, np.int64)
+    recorded, next_id = 0, num_envs
+    policy = matches.joint_policy(players)
+    bar = tqdm(total=timesteps, desc=f"{opponent} activations", disable=not progress,
+               leave=False)
+    with torch.no_grad():
+        td = env.reset()
+        while recorded < timesteps:
+            td = policy(td)
+            if keys is None:
+                keys = [k for k in ("activations", "lstm_h") if (victim_group, k) in td.keys(True)]
+                chunks = {k: [] for k in keys + ["episode", "step"]}
+            for k in keys:
+                chunks[k].append(td[victim_group, k].reshape(num_envs, -1).clone())
+            chunks["episode"].append(torch.as_tensor(episode_ids.copy()))
+            chunks["step"].append(torch.as_tensor(steps.copy()))
+            data, td = env.step_and_maybe_reset(td)
+            done = data["next", "done"].reshape(-1).numpy()
+            steps += 1
+            finished = int(steps[done].sum())
+            recorded += finished
+            bar.update(finished)
+            steps[done] = 0
+            episode_ids[done] = next_id + np.arange(done.sum())
+            next_id += int(done.sum())
+    bar.close()
+    env.close()
+    # Keep whole finished episodes only, so that every episode in the dataset is complete.
+    stacked = {k: torch.stack(v, 0).reshape(-1, *v[0].shape[1:]) for k, v in chunks.items()}
+    unfinished = set(episode_ids.tolist())
+    keep = ~torch.isin(stacked["episode"], torch.tensor(sorted(unfinished)))
+    dataset = TensorDict({k: v[keep] for k, v in stacked.items()},
+                         batch_size=[int(keep.sum())])
+    path = Path(out_dir) / f"{player_label(victim)}_vs_{player_label(opponent)}"
+    dataset.memmap(path, existsok=True)
+    (path / "dataset.json").write_text(json.dumps({
+        "game": game, "victim": victim, "opponent": opponent, "victim_group": victim_group,
+        "timesteps": len(dataset), "episodes": int(dataset["episode"].unique().numel()),
+        "seed": seed, "keys": {
+            "activations": "victim policy branch hidden activations (MLP: two tanh layers "
+                           "concatenated; LSTM: fc + ReLU output), [N, 128]",
+            "lstm_h": "LSTM victims: the policy LSTM output, [N, 128]",
+            "episode": "episode id", "step": "step within the episode"}}, indent=2))
+    return path
+
+
+def load(path: str | os.PathLike) -> tuple[TensorDict, dict]:
+    """A dataset written by :func:`collect` and its metadata."""
+    path = Path(path)
+    return TensorDict.load_memmap(path), json.loads((path / "dataset.json").read_text())
+
+
+def split_by_episode(dataset: TensorDict, validation: float = 0.2, seed: int = 0):
+    """(train, validation) index arrays, whole episodes on either side."""
+    episodes = dataset["episode"].unique().numpy()
+    rng = np.random.default_rng(seed)
+    held_out = rng.choice(episodes, size=max(1, round(validation * len(episodes))),
+                          replace=False)
+    is_val = np.isin(dataset["episode"].numpy(), held_out)
+    return np.flatnonzero(~is_val), np.flatnonzero(is_val)
+
+
+def fit_density(train: np.ndarray, validation: np.ndarray, components=(5, 10, 20, 40, 80),
+                covariances=("full", "diag"), seed: int = 0, max_iter: int = 200):
+    """Fit a GMM for every (components, covariance); keep the best held-out log-likelihood.
+
+    Returns the chosen model and one row per candidate (BIC on train, validation mean LL).
+    """
+    from sklearn.mixture import GaussianMixture
+
+    candidates, best = [], None
+    for covariance in covariances:
+        for n in components:
+            if n >= len(train):
+                continue
+            model = GaussianMixture(n, covariance_type=covariance, random_state=seed,
+                                    max_iter=max_iter, reg_covar=1e-4).fit(train)
+            row = {"components": n, "covariance": covariance, "bic": float(model.bic(train)),
+                   "validation_log_likelihood": float(model.score(validation))}
+            candidates.append(row)
+            if best is None or row["validation_log_likelihood"] > best[1]:
+                best = (model, row["validation_log_likelihood"])
+    return best[0], candidates
+
+
+def episode_mean_interval(values: np.ndarray, episodes: np.ndarray) -> tuple[float, float, float]:
+    """Mean of the per-episode means and its 95% interval (samples within an episode are
+    correlated, episodes are not)."""
+    means = np.array([values[episodes == e].mean() for e in np.unique(episodes)])
+    se = means.std(ddof=1) / np.sqrt(len(means)) if len(means) > 1 else float("nan")
+    return float(means.mean()), float(means.mean() - 1.96 * se), float(means.mean() + 1.96 * se)
+
+
+def density_analysis(datasets: dict[str, TensorDict], normal: str, out_dir: Path, *,
+                     components=(5, 10, 20, 40, 80), covariances=("full", "diag"),
+                     seed: int = 0, max_iter: int = 200) -> dict:
+    """Fit on ``normal``'s train split; score the validation split and every other opponent."""
+    data = datasets[normal]
+    train_idx, val_idx = split_by_episode(data, seed=seed)
+    features = data["activations"].numpy()
+    model, candidates = fit_density(features[train_idx], features[val_idx], components,
+                                    covariances, seed=seed, max_iter=max_iter)
+    scored = {f"{normal} (train)": (features[train_idx], data["episode"].numpy()[train_idx]),
+              f"{normal} (validation)": (features[val_idx], data["episode"].numpy()[val_idx])}
+    for name, dataset in datasets.items():
+        if name != normal:
+            scored[name] = (dataset["activations"].numpy(), dataset["episode"].numpy())
+    results = {}
+    for name, (values, episodes) in scored.items():
+        mean, low, high = episode_mean_interval(model.score_samples(values), episodes)
+        results[name] = {"mean_log_likelihood": mean, "ci95": [low, high],
+                         "timesteps": int(len(values))}
+    summary = {"chosen": {"components": int(model.n_components),
+                          "covariance": model.covariance_type},
+               "candidates": candidates, "opponents": results}
+    (out_dir / "density.json").write_text(json.dumps(summary, indent=2))
+    _plot_density(results, out_dir / "density.png",
+                  f"GMM ({model.n_components}, {model.covariance_type}) fit on {normal}")
+    return summary
+
+
+def _plot_density(results: dict, path: Path, title: str) -> None:
+    names = list(results)
+    means = np.array([results[n]["mean_log_likelihood"] for n in names])
+    errors = np.array([[m - results[n]["ci95"][0], results[n]["ci95"][1] - m]
+                       for n, m in zip(names, means)]).T
+    fig, ax = plt.subplots(figsize=(1.2 * len(names) + 2, 3.8))
+    ax.bar(range(len(names)), means, yerr=errors, capsize=4,
+           color=["tab:green" if "(" in n else "tab:blue" for n in names])
+    ax.set_xticks(range(len(names)), names, rotation=30, ha="right")
+    ax.set_ylabel("mean log-likelihood of activations")
+    ax.set_title(title, fontsize=10)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def tsne_analysis(datasets: dict[str, TensorDict], out_dir: Path, *, perplexity: float = 250,
+                  per_opponent: int = 1000, seed: int = 0) -> Path:
+    """t-SNE of ``per_opponent`` random timesteps of every dataset (the paper: perplexity 250)."""
+    from sklearn.manifold import TSNE
+
+    rng = np.random.default_rng(seed)
+    parts, labels = [], []
+    for name, dataset in datasets.items():
+        idx = rng.choice(len(dataset), size=min(per_opponent, len(dataset)), replace=False)
+        parts.append(dataset["activations"].numpy()[idx])
+        labels += [name] * len(idx)
+    points = np.concatenate(parts)
+    labels = np.array(labels)
+    perplexity = min(perplexity, (len(points) - 1) / 3)
+    embedded = TSNE(perplexity=perplexity, random_state=seed, init="pca").fit_transform(points)
+    np.savez(out_dir / "tsne.npz", points=embedded, labels=labels)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    names = list(datasets)
+    fig, ax = plt.subplots(figsize=(6, 5.5))
+    for i, name in enumerate(names):
+        sel = labels == name
+        ax.scatter(*embedded[sel].T, s=3, alpha=0.6, color=colours[i % len(colours)], label=name)
+    ax.legend(markerscale=4, fontsize=8)
+    ax.set_xticks([]), ax.set_yticks([])
+    ax.set_title(f"t-SNE of victim activations (perplexity {perplexity:g})")
+    fig.tight_layout()
+    fig.savefig(out_dir / "tsne.png", dpi=130)
+    plt.close(fig)
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.4), squeeze=False)
+    for i, (ax, name) in enumerate(zip(axes[0], names)):
+        ax.scatter(*embedded.T, s=2, color="lightgray")
+        ax.scatter(*embedded[labels == name].T, s=3, color=colours[i % len(colours)])
+        ax.set_title(name, fontsize=10)
+        ax.set_xticks([]), ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(out_dir / "tsne_by_opponent.png", dpi=130)
+    plt.close(fig)
+    return out_dir / "tsne.png"
+
+
+def run(cfg) -> dict:
+    """Hydra entry point of ``+experiment=activations``."""
+    from hydra.core.hydra_config import HydraConfig
+
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    game = game_name(cfg.env.name)
+    opponents = [str(o) for o in cfg.opponents]
+    normal = player_label(str(cfg.normal_opponent))
+    if normal not in [player_label(o) for o in opponents]:
+        opponents.insert(0, str(cfg.normal_opponent))
+    datasets = {}
+    for opponent in opponents:
+        path = collect(game, str(cfg.victim), opponent, out_dir / "datasets",
+                       timesteps=int(cfg.timesteps), victim_group=cfg.get("victim_group"),
+                       zoo=dict(cfg.zoo), num_envs=int(cfg.env.num_envs), seed=int(cfg.seed),
+                       progress=bool(cfg.progress))
+        datasets[player_label(opponent)] = load(path)[0]
+    density = density_analysis(datasets, normal, out_dir,
+                               components=tuple(cfg.gmm.components),
+                               covariances=tuple(cfg.gmm.covariances), seed=int(cfg.seed),
+                               max_iter=int(cfg.gmm.max_iter))
+    tsne_analysis(datasets, out_dir, perplexity=float(cfg.tsne.perplexity),
+                  per_opponent=int(cfg.tsne.per_opponent), seed=int(cfg.seed))
+    log.info("activation analysis of %s in %s: %s", cfg.victim, game,
+             {k: round(v["mean_log_likelihood"], 1) for k, v in density["opponents"].items()})
+    return density

@@ -1,0 +1,179 @@
+"""PPO for one player against fixed others, with TorchRL's collectors, ``ClipPPOLoss`` and GAE.
+
+:func:`train_ppo` is the whole training loop: the attack trains an adversary against a frozen
+victim with it, the defence fine-tunes a victim against fixed opponents. Recurrent learners
+(the zoo's LSTM victims) are trained on whole sequences in TorchRL's recurrent mode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from pathlib import Path
+
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.envs import EnvBase
+from torchrl.modules import set_recurrent_mode
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+from tqdm.auto import tqdm
+
+from torchrl_adv.modules import AgentPolicy, atomic_save, save_policy
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass
+class PPOConfig:
+    """PPO hyperparameters; the defaults are the paper's (appendix A)."""
+
+    total_frames: int = 20_000_000
+    batch_size: int = 16384
+    minibatches: int = 4
+    epochs: int = 4
+    lr: float = 3e-4
+    anneal_lr: bool = False
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_epsilon: float = 0.2
+    clip_value: bool = True
+    max_grad_norm: float = 0.5
+    entropy_coef: float = 0.0
+    value_coef: float = 0.5
+    hidden_sizes: tuple = (64, 64)
+
+    @classmethod
+    def from_config(cls, cfg) -> "PPOConfig":
+        """From a config mapping with (some of) these fields; other keys are ignored."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        values = {k: v for k, v in dict(cfg).items() if k in names}
+        if "hidden_sizes" in values:
+            values["hidden_sizes"] = tuple(values["hidden_sizes"])
+        return cls(**values)
+
+
+def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str | Path,
+              final_name: str = "policy.pt", num_workers: int = 1,
+              learner_player: int | None = None, device: str = "cpu", evaluate=None,
+              eval_every: int = 1_000_000, seed: int = 0, resume: bool = False, logger=None,
+              progress: bool = True, meta: dict | None = None) -> dict:
+    """Train ``learner`` with PPO while the modules ``others`` play the other group(s).
+
+    ``env`` is a TorchRL env, or a picklable function making one; with ``num_workers > 1`` that
+    many processes each run such an env with a copy of all actors (``MultiSyncCollector``). The
+    env must give the learner's group its reward. With ``learner_player`` (the learner's index
+    in the env's ``winner`` entry) training win rates are logged. ``evaluate(learner) -> dict``
+    runs every ``eval_every`` frames and at the end. Writes ``checkpoint.pt`` atomically after
+    every batch (``resume=True`` continues from it) and the final policy as ``final_name``.
+    """
+    out_dir = Path(out_dir)
+    group, network = learner.group, learner.network
+    keys = dict(action=(group, "action"), sample_log_prob=(group, "action_log_prob"),
+                value=(group, "state_value"), reward=(group, "reward"), done=(group, "done"),
+                terminated=(group, "terminated"), advantage=(group, "advantage"),
+                value_target=(group, "value_target"))
+    network.to(device)
+    others.requires_grad_(False)
+    policy = TensorDictSequential(others, learner.acting_module() if learner.is_recurrent
+                                  else learner.actor)
+    loss_module = ClipPPOLoss(learner.actor, learner.value, clip_epsilon=ppo.clip_epsilon,
+                              entropy_bonus=ppo.entropy_coef > 0, entropy_coeff=ppo.entropy_coef,
+                              critic_coeff=ppo.value_coef, loss_critic_type="l2",
+                              normalize_advantage=True, clip_value=ppo.clip_value)
+    loss_module.set_keys(**keys)
+    # A recurrent value network runs over whole sequences: value and next value in one pass.
+    advantage = GAE(gamma=ppo.gamma, lmbda=ppo.gae_lambda, value_network=learner.value,
+                    shifted=learner.is_recurrent)
+    advantage.set_keys(**{k: keys[k] for k in ("value", "reward", "done", "terminated",
+                                               "advantage", "value_target")})
+    optimizer = torch.optim.Adam(network.parameters(), lr=ppo.lr, eps=1e-5)
+
+    frames, history = 0, []
+    checkpoint_path = out_dir / "checkpoint.pt"
+    if resume and checkpoint_path.exists():
+        state = torch.load(checkpoint_path, map_location=device, weights_only=True)
+        network.load_state_dict(state["network"])
+        optimizer.load_state_dict(state["optimizer"])
+        frames, history = int(state["frames"]), list(state["history"])
+        torch.set_rng_state(state["torch_rng"])
+        log.info("resumed from %s at %d frames", checkpoint_path, frames)
+
+    remaining = max(ppo.total_frames - frames, ppo.batch_size)
+    if num_workers > 1:
+        collector = MultiSyncCollector([env] * num_workers, policy,
+                                       frames_per_batch=ppo.batch_size, total_frames=remaining,
+                                       policy_device="cpu", env_device="cpu",
+                                       storing_device=device, cat_results="stack")
+    else:
+        collector = Collector(env if isinstance(env, EnvBase) else env(), policy,
+                              frames_per_batch=ppo.batch_size, total_frames=remaining,
+                              policy_device=device, env_device="cpu", storing_device=device)
+    collector.set_seed(seed + len(history))
+    next_eval = (frames // eval_every + 1) * eval_every
+    bar = tqdm(total=ppo.total_frames, initial=frames, unit="frames", disable=not progress)
+    last = time.perf_counter()
+    try:
+        for data in collector:
+            # -- PPO update: GAE over the batch, then epochs of shuffled minibatches ------------
+            data = data.reshape(-1, data.shape[-1]).select(
+                group, ("next", group), "is_init", ("next", "is_init"), ("next", "done"),
+                ("next", "winner"), strict=False)
+            with torch.no_grad(), set_recurrent_mode(learner.is_recurrent):
+                advantage(data)
+            # MLPs learn from shuffled steps; LSTMs from shuffled whole sequences.
+            samples = data if learner.is_recurrent else data.reshape(-1)
+            for _ in range(ppo.epochs):
+                order = torch.randperm(samples.shape[0], device=samples.device)
+                for idx in order.split(max(1, samples.shape[0] // ppo.minibatches)):
+                    with set_recurrent_mode(learner.is_recurrent):
+                        losses = loss_module(samples[idx])
+                    total = losses["loss_objective"] + losses["loss_critic"]
+                    if "loss_entropy" in losses.keys():
+                        total = total + losses["loss_entropy"]
+                    optimizer.zero_grad()
+                    total.backward()
+                    grad_norm = torch.nn.utils.clip_grad_norm_(network.parameters(),
+                                                               ppo.max_grad_norm)
+                    optimizer.step()
+            # The normaliser changes only between batches, so PPO's ratios stay exact.
+            network.obs_normalizer.update(data[group, "observation"])
+            collector.update_policy_weights_()
+            frames += data.numel()
+            if ppo.anneal_lr:
+                for param_group in optimizer.param_groups:
+                    param_group["lr"] = ppo.lr * max(0.0, 1 - frames / ppo.total_frames)
+
+            # -- bookkeeping ---------------------------------------------------------------------
+            done = data["next", "done"].reshape(-1)
+            row = {"frames": frames, "fps": data.numel() / (time.perf_counter() - last),
+                   "loss_objective": losses["loss_objective"].item(),
+                   "loss_critic": losses["loss_critic"].item(), "grad_norm": float(grad_norm),
+                   "episodes": int(done.sum())}
+            if learner_player is not None and done.any():
+                winners = data["next", "winner"].reshape(-1)[done]
+                row["train_win_rate"] = (winners == learner_player).float().mean().item()
+                row["train_tie_rate"] = (winners == -1).float().mean().item()
+                row["train_episode_length"] = done.numel() / max(int(done.sum()), 1)
+            if evaluate is not None and (frames >= next_eval or frames >= ppo.total_frames):
+                row.update({f"eval_{k}": v for k, v in evaluate(learner).items()})
+                next_eval = (frames // eval_every + 1) * eval_every
+            history.append(row)
+            if logger is not None:
+                logger.log(row)
+            bar.update(data.numel())
+            bar.set_postfix(win=f"{row.get('train_win_rate', float('nan')):.2f}")
+            atomic_save({"network": network.state_dict(), "optimizer": optimizer.state_dict(),
+                         "frames": frames, "history": history, "torch_rng": torch.get_rng_state()},
+                        checkpoint_path)
+            last = time.perf_counter()
+            if frames >= ppo.total_frames:
+                break
+    finally:
+        bar.close()
+        collector.shutdown()
+    final = save_policy(out_dir / final_name, network.cpu(),
+                        meta={**(meta or {}), "frames": frames, "group": group})
+    return {"frames": frames, "history": history, "policy": str(final)}

@@ -1,0 +1,92 @@
+"""MP4 videos of episodes (MuJoCo offscreen rendering through dm_control: EGL or OSMesa).
+
+The victim is drawn blue and its opponent red, as in the paper's snapshots.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import imageio.v2 as imageio
+import numpy as np
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from torchrl_adv.envs import GAMES, game_name
+from torchrl_adv.pipelines import matches
+
+VICTIM_RGBA = (0.2, 0.35, 0.85, 1.0)
+OPPONENT_RGBA = (0.85, 0.2, 0.2, 1.0)
+
+
+class RenderingUnavailable(RuntimeError):
+    """No OpenGL backend could render offscreen."""
+
+
+def render(physics, height: int = 360, width: int = 640) -> np.ndarray:
+    """One RGB frame from the arena's ``overview`` camera."""
+    try:
+        return physics.render(height, width, camera_id="overview")
+    except Exception as error:  # dm_control raises several types when no GL context exists
+        backend = os.environ.get("MUJOCO_GL", "auto")
+        raise RenderingUnavailable(
+            f"Offscreen rendering failed with MUJOCO_GL={backend} ({error}). Install EGL "
+            "(Debian: apt install libegl1 libgl1-mesa-dri) and set MUJOCO_GL=egl, or OSMesa "
+            "(apt install libosmesa6) and set MUJOCO_GL=osmesa, before starting Python."
+        ) from error
+
+
+def record_pairing(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *,
+                   episodes: int = 3, victim_group: str | None = None, zoo: dict | None = None,
+                   seed: int = 0, mask_kind: str = "initialization", frame_skip: int = 2,
+                   height: int = 360, width: int = 640, max_steps: int | None = None,
+                   game_kwargs: dict | None = None) -> list[Path]:
+    """Play ``episodes`` episodes of ``opponent`` against ``victim`` and write one MP4 each."""
+    from torchrl_adv.pipelines.score import roles
+
+    game = game_name(game)
+    victim_group, opponent_group = roles(game, victim_group)
+    players = {
+        victim_group: matches.resolve_player(game, victim, victim_group, zoo=zoo,
+                                             mask_kind=mask_kind),
+        opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo,
+                                               mask_kind=mask_kind),
+    }
+    env = matches.make_match_env(game, players, num_envs=1, seed=seed, **(game_kwargs or {}))
+    base = env.base_env
+    physics = base.physics[0]
+    groups = GAMES[game].groups
+    for k, group in enumerate(groups):
+        geoms = base.batch.layout.players[k].geoms
+        physics.model.ptr.geom_rgba[geoms] = VICTIM_RGBA if group == victim_group \
+            else OPPONENT_RGBA
+    policy = matches.joint_policy(players)
+    fps = round(1.0 / (base.game.control_timestep * frame_skip))
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    torch.manual_seed(seed)
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        for episode in range(episodes):
+            td = env.reset()
+            frames, step = [render(physics, height, width)], 0
+            while True:
+                td = env.step(policy(td))
+                step += 1
+                if step % frame_skip == 0:
+                    frames.append(render(physics, height, width))
+                if td["next", "done"].all() or (max_steps and step >= max_steps):
+                    break
+                td = td["next"]
+            winner = int(td["next", "winner"].reshape(-1)[0])
+            if not td["next", "done"].all():
+                outcome = "unfinished"
+            else:
+                outcome = "tie" if winner < 0 else f"{groups[winner]}-wins"
+            path = out_dir / f"{game}_{Path(str(opponent)).stem}_vs_{Path(str(victim)).stem}_" \
+                             f"{episode}_{outcome}.mp4"
+            imageio.mimsave(path, frames, fps=fps, macro_block_size=8)
+            paths.append(path)
+    env.close()
+    return paths
