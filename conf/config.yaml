@@ -11,6 +11,7 @@ progress: true          # tqdm progress bars
 zoo:
   root: null            # a local agent-zoo folder (offline); null: download cache
   cache_dir: null       # default ~/.cache/torchrl_adv/agent-zoo (or $TORCHRL_ADV_ZOO_CACHE)
+  library: policies     # named trained policies: <library>/<game>/<name>.pt (Adv1, ZooSV1, ...)
 
 wandb:
   mode: offline         # set to online to sync runs to wandb.ai

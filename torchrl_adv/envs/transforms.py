@@ -82,3 +82,38 @@ class OutcomeReward(Transform):
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase):
         return tensordict_reset
+
+
+class EpisodeCoin(Transform):
+    """A coin tossed at the start of every episode and kept until its end: ``key`` is True with
+    probability ``p`` (the defence's dual mode uses it to pick the opponent of each episode)."""
+
+    def __init__(self, key=("opponent", "use_adversary"), p: float = 0.5):
+        if not 0.0 <= p <= 1.0:
+            raise ValueError(f"p must be a probability, got {p}")
+        super().__init__(in_keys=[], out_keys=[key])
+        self.key, self.p = key, float(p)
+
+    def _toss(self, shape, device) -> torch.Tensor:
+        return torch.rand(shape, device=device) < self.p
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase):
+        shape = tensordict_reset.batch_size
+        coin = self._toss(shape, tensordict_reset.device)
+        previous = None if tensordict is None else tensordict.get(self.key, None)
+        reset = None if tensordict is None else tensordict.get("_reset", None)
+        if previous is not None and reset is not None:
+            coin = torch.where(reset.reshape(shape), coin, previous)
+        tensordict_reset.set(self.key, coin)
+        return tensordict_reset
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase):
+        next_tensordict.set(self.key, tensordict.get(self.key))
+        return next_tensordict
+
+    def transform_observation_spec(self, observation_spec):
+        from torchrl.data import Categorical
+
+        observation_spec[self.key] = Categorical(2, observation_spec.shape, dtype=torch.bool,
+                                                 device=observation_spec.device)
+        return observation_spec

@@ -343,3 +343,18 @@ def build_network(kind: str, obs_dim: int, act_dim: int,
 def network_from_flat(kind: str, flat: np.ndarray, obs_dim: int, act_dim: int) -> PolicyNetwork:
     """Build a zoo network of ``kind`` from its flat parameter array."""
     return network_class(kind).from_flat(flat, obs_dim, act_dim)
+
+
+def value_heads(network: PolicyNetwork) -> list[ValueHead]:
+    """The value head(s) of a network (each carries the return filter of the original code)."""
+    return [module for module in network.modules() if isinstance(module, ValueHead)]
+
+
+@torch.no_grad()
+def reset_return_filter(network: PolicyNetwork) -> None:
+    """Empty the return filter, so that the value head predicts returns of the scale of a new
+    reward (the zoo's filter holds the scale of the dense training reward, thousands)."""
+    for head in value_heads(network):
+        for buffer in (head.return_normalizer.sum, head.return_normalizer.sumsq,
+                       head.return_normalizer.count):
+            buffer.zero_()

@@ -135,6 +135,9 @@ def run(cfg) -> dict:
         result["final_score"] = {k: v for k, v in final.items() if k != "config"}
         logger.summary({f"final_{k}": v for k, v in result["final_score"].items()
                         if isinstance(v, (int, float))})
+    if cfg.get("save_as"):
+        result["published"] = str(matches.publish_policy(result["adversary"], game,
+                                                         str(cfg.save_as), cfg.zoo.library))
     logger.finish(result)
-    log.info("adversary saved to %s", result["adversary"])
+    log.info("adversary saved to %s", result.get("published", result["adversary"]))
     return result

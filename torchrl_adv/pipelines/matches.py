@@ -11,6 +11,8 @@ import dataclasses
 import functools
 import os
 import re
+import shutil
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -34,21 +36,34 @@ class Player:
     mask: str | None = None
 
 
+def library_path(game: str, name: str, library: str | os.PathLike | None) -> Path | None:
+    """Where a named trained policy (``Adv1``, ``ZooSV1``, ...) lives in the policy library."""
+    if library is None:
+        return None
+    return Path(library) / game_name(game) / f"{name}.pt"
+
+
 def resolve_player(game: str, name: str, group: str, *, zoo: dict | None = None,
-                   mask_kind: str = "initialization", activations: bool = False) -> Player:
+                   mask_kind: str = "initialization", activations: bool = False,
+                   **policy_kwargs) -> Player:
     """Build the player ``name`` for ``group`` of ``game`` (see the module docstring).
 
-    ``zoo`` holds ``root`` / ``cache_dir`` for the zoo files (see ``torchrl_adv.modules.zoo``).
+    ``zoo`` holds ``root`` / ``cache_dir`` for the zoo files (see ``torchrl_adv.modules.zoo``)
+    and ``library``, the folder of named trained policies (``<library>/<game>/<name>.pt``).
+    ``policy_kwargs`` go to :func:`~torchrl_adv.modules.make_policy` (``trainable``, ...).
     """
     zoo = dict(zoo or {})
+    library = library_path(game, str(name), zoo.pop("library", None))
+    if library is not None and library.is_file():
+        name = str(library)
     game = game_name(game)
     masked = _MASKED.match(os.path.basename(str(name)))
     if masked and not os.path.isfile(str(name)):
         role, index = masked.groups()
         policy = make_policy(game, f"Zoo{role or ''}{index}", group, activations=activations,
-                             **zoo)
+                             **zoo, **policy_kwargs)
         return Player(str(name), policy, mask=mask_kind)
-    policy = make_policy(game, name, group, activations=activations, **zoo)
+    policy = make_policy(game, name, group, activations=activations, **zoo, **policy_kwargs)
     return Player(str(name), policy)
 
 
@@ -130,3 +145,15 @@ def play(env, policy, episodes: int, groups: tuple[str, str], *, deterministic: 
             lengths[done] = 0
     bar.close()
     return MatchResult(tuple(groups), np.concatenate(winners), np.concatenate(episode_lengths))
+
+
+def publish_policy(checkpoint: str | os.PathLike, game: str, name: str,
+                   library: str | os.PathLike) -> Path:
+    """Copy a trained policy into the library under ``name`` (atomically), so that every
+    pipeline can name it: ``opponent=Adv1``, ``victim=ZooSV1``."""
+    target = library_path(game, name, library)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_suffix(".pt.part")
+    shutil.copyfile(checkpoint, partial)
+    os.replace(partial, target)
+    return target

@@ -1,0 +1,7 @@
+# @package _global_
+# Attack a hardened victim again: python run.py +experiment=reattack_ysnp victim=ZooSV1 save_as=AdvS1
+defaults:
+  - attack_ysnp
+
+victim: ZooSV1
+save_as: AdvS1
