@@ -26,7 +26,9 @@ def main(cfg: DictConfig):
     if cfg.pipeline not in PIPELINES:
         sys.exit("Choose an experiment: python run.py +experiment=<name>, e.g. "
                  "+experiment=attack_kad or +experiment=score (see conf/experiment/).")
-    return importlib.import_module(PIPELINES[cfg.pipeline]).run(cfg)
+    result = importlib.import_module(PIPELINES[cfg.pipeline]).run(cfg)
+    # Sweepers that optimise (Optuna) read a number: the pipeline's objective.
+    return result.get("objective", None) if isinstance(result, dict) else result
 
 
 if __name__ == "__main__":

@@ -110,6 +110,9 @@ def run(cfg) -> dict:
                              game_kwargs=game_kwargs)
     a = cfg.attack
     ppo = PPOConfig.from_config(a)
+    # A batch is whole steps of every game: round it to a multiple of the number of games.
+    games_per_step = int(cfg.env.num_envs) * max(1, int(cfg.env.num_workers))
+    ppo.batch_size = max(games_per_step, round(ppo.batch_size / games_per_step) * games_per_step)
     probe = make()
     adversary = make_adversary(probe, adversary_group, ppo.hidden_sizes, device=cfg.device)
     probe.close(raise_if_closed=False)
@@ -135,6 +138,9 @@ def run(cfg) -> dict:
         result["final_score"] = {k: v for k, v in final.items() if k != "config"}
         logger.summary({f"final_{k}": v for k, v in result["final_score"].items()
                         if isinstance(v, (int, float))})
+    evaluations = [row["eval_win_rate"] for row in result["history"] if "eval_win_rate" in row]
+    result["objective"] = (result["final_score"]["opponent_win_rate"] if "final_score" in result
+                           else evaluations[-1] if evaluations else float("nan"))
     if cfg.get("save_as"):
         result["published"] = str(matches.publish_policy(result["adversary"], game,
                                                          str(cfg.save_as), cfg.zoo.library))

@@ -1,0 +1,6 @@
+# @package _global_
+# Attack target: victim Zoo3 of env=sumo_humans (used by +sweep=paper).
+defaults:
+  - override /env: sumo_humans
+
+victim: Zoo3
