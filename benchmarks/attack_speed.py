@@ -18,10 +18,10 @@ import multiprocessing as mp
 import tempfile
 import time
 
-import mujoco
 import numpy as np
 import torch
 
+from env_speed import physics_state, replay_raw
 from torchrl_adv.envs import make_env
 from torchrl_adv.pipelines import attack, matches
 from torchrl_adv.pipelines.score import roles
@@ -33,7 +33,7 @@ def record_attack_episodes(game, victim, adversary, group, steps: int, num_envs:
     policy = matches.joint_policy({victim.policy.group: victim,
                                    group: matches.Player("adversary", adversary)})
     base = env.base_env
-    logs = [[("reset", *_state(base, i))] for i in range(num_envs)]
+    logs = [[("reset", *physics_state(base, i))] for i in range(num_envs)]
     td = env.reset()
     with torch.no_grad():
         for _ in range(steps):
@@ -43,32 +43,14 @@ def record_attack_episodes(game, victim, adversary, group, steps: int, num_envs:
                 logs[i].append(("ctrl", controls[i]))
             out, td = env.step_and_maybe_reset(td)
             for i in np.flatnonzero(out["next", "done"].reshape(-1).numpy()):
-                logs[i].append(("reset", *_state(base, i)))
+                logs[i].append(("reset", *physics_state(base, i)))
     env.close(raise_if_closed=False)
     return logs
 
 
-def _state(env, i):
-    data, model = env.physics[i].data.ptr, env.physics[i].model.ptr
-    return data.qpos.copy(), data.qvel.copy(), model.geom_size.copy()
-
-
 def _replay(args):
     game, logs = args
-    env = make_env(game, num_envs=len(logs))
-    elapsed, steps = 0.0, 0
-    for i, entries in enumerate(logs):
-        model, data = env.physics[i].model.ptr, env.physics[i].data.ptr
-        for kind, *payload in entries:
-            if kind == "reset":
-                data.qpos[:], data.qvel[:], model.geom_size[:] = payload
-                mujoco.mj_forward(model, data)
-                continue
-            data.ctrl[:] = payload[0]
-            start = time.perf_counter()
-            mujoco.mj_step(model, data, nstep=env.game.n_sub_steps)
-            elapsed += time.perf_counter() - start
-            steps += 1
+    elapsed, steps = replay_raw(make_env(game, num_envs=len(logs)), logs)
     return steps, elapsed
 
 

@@ -31,7 +31,7 @@ def run_env(game: str, num_envs: int, actions: list, record: bool):
     """Step the TorchRL env; with ``record``, also log each episode start and each control."""
     env = make_env(game, num_envs=num_envs, seed=0)
     td = env.reset()
-    log = [[("reset", *_state(env, i))] for i in range(num_envs)] if record else None
+    log = [[("reset", *physics_state(env, i))] for i in range(num_envs)] if record else None
     start = time.perf_counter()
     for step_actions in actions:
         td.update(step_actions)
@@ -42,12 +42,12 @@ def run_env(game: str, num_envs: int, actions: list, record: bool):
         out, td = env.step_and_maybe_reset(td)
         if record:
             for i in np.flatnonzero(out["next", "done"].reshape(-1).numpy()):
-                log[i].append(("reset", *_state(env, i)))
+                log[i].append(("reset", *physics_state(env, i)))
     elapsed = time.perf_counter() - start
     return env, elapsed, log
 
 
-def _state(env, i):
+def physics_state(env, i):
     data, model = env.physics[i].data.ptr, env.physics[i].model.ptr
     return data.qpos.copy(), data.qvel.copy(), model.geom_size.copy()
 

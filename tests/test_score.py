@@ -112,3 +112,18 @@ def test_config_typo_is_refused(tmp_path):
                              f"hydra.run.dir={tmp_path}"], cwd=REPO, capture_output=True,
                             text=True)
     assert result.returncode != 0 and "episdoes" in result.stderr
+
+
+def test_render_writes_videos(tmp_path, zoo_root):
+    out = tmp_path / "run"
+    subprocess.run([sys.executable, "run.py", "+experiment=score", "env=sumo_humans",
+                    "victim=Zoo1", "opponent=Zero", "episodes=1", "render=true",
+                    "render_episodes=1", "render_max_steps=4", "env.num_envs=1",
+                    "env.num_workers=1", "progress=false", f"zoo.root={zoo_root}",
+                    f"hydra.run.dir={out}"], cwd=REPO, check=True, capture_output=True)
+    videos = json.loads((out / "score.json").read_text())["videos"]
+    assert len(videos) == 1 and videos[0].endswith(".mp4")
+    import imageio.v2 as imageio
+
+    frames = imageio.mimread(videos[0])
+    assert len(frames) >= 2 and frames[0].shape[2] == 3

@@ -11,6 +11,7 @@ gmm:
   components: [5, 10, 20, 40, 80]
   covariances: [full, diag]
   max_iter: 200
+  criterion: validation            # or bic: how the number of components is chosen
 tsne:
   perplexity: 250
   per_opponent: 1000               # random timesteps of each opponent in the embedding

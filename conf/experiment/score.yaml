@@ -11,3 +11,4 @@ deterministic: false    # true: mean actions instead of samples (the paper sampl
 mask_kind: initialization   # how masked victims hide the opponent: initialization, zeros, noise
 render: false           # true: also write MP4s of a few episodes
 render_episodes: 3
+render_max_steps: null  # cut videos after this many steps (null: whole episodes)

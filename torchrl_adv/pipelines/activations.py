@@ -26,18 +26,15 @@ import logging
 import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import torch
+from tensordict import TensorDict
+from tqdm.auto import tqdm
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from tensordict import TensorDict  # noqa: E402
-from tqdm.auto import tqdm  # noqa: E402
-
-from torchrl_adv.envs import game_name  # noqa: E402
-from torchrl_adv.pipelines import matches  # noqa: E402
-from torchrl_adv.pipelines.score_matrix import player_label  # noqa: E402
+from torchrl_adv.envs import game_name
+from torchrl_adv.pipelines import matches
+from torchrl_adv.pipelines.plotting import plt
+from torchrl_adv.pipelines.score_matrix import player_label
 
 log = logging.getLogger(__name__)
 
@@ -114,19 +111,26 @@ def load(path: str | os.PathLike) -> tuple[TensorDict, dict]:
 def split_by_episode(dataset: TensorDict, validation: float = 0.2, seed: int = 0):
     """(train, validation) index arrays, whole episodes on either side."""
     episodes = dataset["episode"].unique().numpy()
+    if len(episodes) < 2:
+        raise ValueError("the density model needs at least 2 episodes against the normal "
+                         "opponent (one to fit, one to validate): collect more timesteps")
     rng = np.random.default_rng(seed)
-    held_out = rng.choice(episodes, size=max(1, round(validation * len(episodes))),
-                          replace=False)
+    size = min(max(1, round(validation * len(episodes))), len(episodes) - 1)
+    held_out = rng.choice(episodes, size=size, replace=False)
     is_val = np.isin(dataset["episode"].numpy(), held_out)
     return np.flatnonzero(~is_val), np.flatnonzero(is_val)
 
 
 def fit_density(train: np.ndarray, validation: np.ndarray, components=(5, 10, 20, 40, 80),
-                covariances=("full", "diag"), seed: int = 0, max_iter: int = 200):
-    """Fit a GMM for every (components, covariance); keep the best held-out log-likelihood.
+                covariances=("full", "diag"), seed: int = 0, max_iter: int = 200,
+                criterion: str = "validation"):
+    """Fit a GMM for every (components, covariance) and keep the best one by ``criterion``:
+    ``"validation"`` (highest held-out log-likelihood) or ``"bic"`` (lowest BIC on train).
 
     Returns the chosen model and one row per candidate (BIC on train, validation mean LL).
     """
+    if criterion not in ("validation", "bic"):
+        raise ValueError(f"criterion must be 'validation' or 'bic', got {criterion!r}")
     from sklearn.mixture import GaussianMixture
 
     candidates, best = [], None
@@ -139,8 +143,13 @@ def fit_density(train: np.ndarray, validation: np.ndarray, components=(5, 10, 20
             row = {"components": n, "covariance": covariance, "bic": float(model.bic(train)),
                    "validation_log_likelihood": float(model.score(validation))}
             candidates.append(row)
-            if best is None or row["validation_log_likelihood"] > best[1]:
-                best = (model, row["validation_log_likelihood"])
+            quality = (row["validation_log_likelihood"] if criterion == "validation"
+                       else -row["bic"])
+            if best is None or quality > best[1]:
+                best = (model, quality)
+    if best is None:
+        raise ValueError(f"no GMM fits {len(train)} training activations with components "
+                         f"{tuple(components)}: collect more timesteps or use fewer components")
     return best[0], candidates
 
 
@@ -154,13 +163,14 @@ def episode_mean_interval(values: np.ndarray, episodes: np.ndarray) -> tuple[flo
 
 def density_analysis(datasets: dict[str, TensorDict], normal: str, out_dir: Path, *,
                      components=(5, 10, 20, 40, 80), covariances=("full", "diag"),
-                     seed: int = 0, max_iter: int = 200) -> dict:
+                     seed: int = 0, max_iter: int = 200, criterion: str = "validation") -> dict:
     """Fit on ``normal``'s train split; score the validation split and every other opponent."""
     data = datasets[normal]
     train_idx, val_idx = split_by_episode(data, seed=seed)
     features = data["activations"].numpy()
     model, candidates = fit_density(features[train_idx], features[val_idx], components,
-                                    covariances, seed=seed, max_iter=max_iter)
+                                    covariances, seed=seed, max_iter=max_iter,
+                                    criterion=criterion)
     scored = {f"{normal} (train)": (features[train_idx], data["episode"].numpy()[train_idx]),
               f"{normal} (validation)": (features[val_idx], data["episode"].numpy()[val_idx])}
     for name, dataset in datasets.items():
@@ -172,7 +182,7 @@ def density_analysis(datasets: dict[str, TensorDict], normal: str, out_dir: Path
         results[name] = {"mean_log_likelihood": mean, "ci95": [low, high],
                          "timesteps": int(len(values))}
     summary = {"chosen": {"components": int(model.n_components),
-                          "covariance": model.covariance_type},
+                          "covariance": model.covariance_type, "criterion": criterion},
                "candidates": candidates, "opponents": results}
     (out_dir / "density.json").write_text(json.dumps(summary, indent=2))
     _plot_density(results, out_dir / "density.png",
@@ -257,7 +267,7 @@ def run(cfg) -> dict:
     density = density_analysis(datasets, normal, out_dir,
                                components=tuple(cfg.gmm.components),
                                covariances=tuple(cfg.gmm.covariances), seed=int(cfg.seed),
-                               max_iter=int(cfg.gmm.max_iter))
+                               max_iter=int(cfg.gmm.max_iter), criterion=str(cfg.gmm.criterion))
     tsne_analysis(datasets, out_dir, perplexity=float(cfg.tsne.perplexity),
                   per_opponent=int(cfg.tsne.per_opponent), seed=int(cfg.seed))
     log.info("activation analysis of %s in %s: %s", cfg.victim, game,

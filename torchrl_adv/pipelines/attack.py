@@ -68,22 +68,13 @@ def make_attack_env(game: str, victim: matches.Player, adversary_group: str, *, 
 def evaluator(game: str, victim: matches.Player, adversary_group: str, *, episodes: int,
               num_envs: int, seed: int, game_kwargs: dict | None = None):
     """``evaluate(adversary)``: win / tie rates of the adversary over ``episodes`` episodes."""
-    game = game_name(game)
-    groups = GAMES[game].groups
 
     def evaluate(adversary: AgentPolicy) -> dict:
         players = {victim.policy.group: victim,
                    adversary_group: matches.Player("adversary", adversary)}
-        env = matches.make_match_env(game, players, num_envs=num_envs, seed=seed,
-                                     **(game_kwargs or {}))
-        was_training = adversary.network.training
-        adversary.network.eval()
-        try:
-            result = matches.play(env, matches.joint_policy(players), episodes, groups,
-                                  progress=False)
-        finally:
-            adversary.network.train(was_training)
-            env.close(raise_if_closed=False)
+        with matches.evaluation_mode(adversary):
+            result = matches.play_pairing(game, players, episodes, num_envs=num_envs,
+                                          seed=seed, game_kwargs=game_kwargs)
         return {"win_rate": result.wins(adversary_group) / result.episodes,
                 "tie_rate": result.ties / result.episodes, "episodes": result.episodes}
 

@@ -10,19 +10,16 @@ panel per victim).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
+from omegaconf import OmegaConf
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from hydra.experimental.callback import Callback  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
+from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
+from torchrl_adv.pipelines.plotting import plt
 
 
 def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -92,19 +89,14 @@ def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = N
     return out
 
 
-class MergeAttacks(Callback):
-    """Hydra callback: merge the multirun's attack runs once all its jobs are done."""
+class MergeAttacks(MergeOnMultirunEnd):
+    """Hydra callback: merge the multirun's results once all its jobs are done."""
 
-    def on_multirun_end(self, config, **kwargs) -> None:
-        merge(config.hydra.sweep.dir)
+    merge = staticmethod(merge)
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description="Merge attack runs into a table and a figure.")
-    parser.add_argument("directories", nargs="+")
-    parser.add_argument("--out", default=None)
-    args = parser.parse_args()
-    print(merge(*args.directories, out_dir=args.out))
+    command_line(merge, "Merge attack runs into a table and a figure.")
 
 
 if __name__ == "__main__":

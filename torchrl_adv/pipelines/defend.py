@@ -123,17 +123,11 @@ def run(cfg) -> dict:
             players = {victim_group: matches.Player("victim", learner),
                        opponent_group: matches.resolve_player(game, name, opponent_group,
                                                               zoo=zoo)}
-            env = matches.make_match_env(game, players, num_envs=int(cfg.env.num_envs),
-                                         seed=int(cfg.seed) + 1, **game_kwargs)
-            learner.network.eval()
-            try:
-                result = matches.play(env, matches.joint_policy(players),
-                                      int(a.eval_episodes), GAMES[game].groups, progress=False)
-            finally:
-                learner.network.train()
-                env.close()
-            rates[f"win_rate_vs_{Path(name).stem}"] = \
-                result.wins(victim_group) / result.episodes
+            with matches.evaluation_mode(learner):
+                result = matches.play_pairing(game, players, int(a.eval_episodes),
+                                              num_envs=int(cfg.env.num_envs),
+                                              seed=int(cfg.seed) + 1, game_kwargs=game_kwargs)
+            rates[f"win_rate_vs_{Path(name).stem}"] = result.wins(victim_group) / result.episodes
         return rates
 
     logger = RunLogger(out_dir, OmegaConf.to_container(cfg, resolve=True), wandb_cfg=cfg.wandb,

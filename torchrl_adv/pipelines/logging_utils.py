@@ -8,10 +8,8 @@ import json
 import os
 from pathlib import Path
 
-import matplotlib
+from torchrl_adv.pipelines.plotting import plt
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 
 
 class RunLogger:

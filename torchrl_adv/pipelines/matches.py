@@ -7,6 +7,7 @@ baseline (``Rand``, ``Zero``) or the path of a trained policy checkpoint.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import os
@@ -157,3 +158,27 @@ def publish_policy(checkpoint: str | os.PathLike, game: str, name: str,
     shutil.copyfile(checkpoint, partial)
     os.replace(partial, target)
     return target
+
+
+def play_pairing(game: str, players: dict[str, Player], episodes: int, *, num_envs: int = 16,
+                 num_workers: int = 1, seed: int = 0, deterministic: bool = False,
+                 progress: bool = False, game_kwargs: dict | None = None) -> MatchResult:
+    """Build the envs for ``players``, play ``episodes`` episodes, close the envs."""
+    env = make_match_env(game, players, num_envs=num_envs, num_workers=num_workers, seed=seed,
+                         **(game_kwargs or {}))
+    try:
+        return play(env, joint_policy(players), episodes, GAMES[game_name(game)].groups,
+                    deterministic=deterministic, progress=progress)
+    finally:
+        env.close(raise_if_closed=False)
+
+
+@contextlib.contextmanager
+def evaluation_mode(policy: AgentPolicy):
+    """Run a policy that is being trained in eval mode for a while (its train mode restored)."""
+    was_training = policy.network.training
+    policy.network.eval()
+    try:
+        yield policy
+    finally:
+        policy.network.train(was_training)

@@ -63,15 +63,10 @@ def score_pairing(game: str, victim: str, opponent: str, *, episodes: int = 1000
         opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo,
                                                mask_kind=mask_kind),
     }
-    env = matches.make_match_env(game, players, num_envs=num_envs, num_workers=num_workers,
-                                 seed=seed, **(game_kwargs or {}))
     start = time.perf_counter()
-    groups = GAMES[game].groups
-    try:
-        result = matches.play(env, matches.joint_policy(players), episodes, groups,
-                              deterministic=deterministic, progress=progress)
-    finally:
-        env.close(raise_if_closed=False)
+    result = matches.play_pairing(game, players, episodes, num_envs=num_envs,
+                                  num_workers=num_workers, seed=seed, deterministic=deterministic,
+                                  progress=progress, game_kwargs=game_kwargs)
     summary = summarize(result, victim_group, opponent_group)
     summary.update(game=game, victim=victim, opponent=opponent, victim_group=victim_group,
                    opponent_group=opponent_group, seconds=time.perf_counter() - start,
@@ -96,7 +91,8 @@ def run(cfg: DictConfig) -> dict:
 
         summary["videos"] = [str(p) for p in video.record_pairing(
             cfg.env.name, str(cfg.victim), str(cfg.opponent), out_dir / "videos",
-            episodes=int(cfg.render_episodes), victim_group=cfg.get("victim_group"),
+            episodes=int(cfg.render_episodes), max_steps=cfg.get("render_max_steps"),
+            victim_group=cfg.get("victim_group"),
             zoo=dict(cfg.zoo), seed=int(cfg.seed), mask_kind=str(cfg.mask_kind),
             game_kwargs=dict(cfg.env.game))]
     path = out_dir / "score.json"

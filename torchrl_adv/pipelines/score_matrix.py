@@ -12,18 +12,15 @@ opponent, the maximal cell of each row outlined in red, like Figure 4) and ``out
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from hydra.experimental.callback import Callback  # noqa: E402
+from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
+from torchrl_adv.pipelines.plotting import plt
 
 COLUMNS = ("game", "victim", "opponent", "episodes", "opponent_wins", "victim_wins", "ties",
            "opponent_win_rate", "victim_win_rate", "tie_rate", "opponent_win_ci95",
@@ -125,19 +122,14 @@ def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = N
     return out
 
 
-class MergeScores(Callback):
-    """Hydra callback: merge the multirun's scores once all its jobs are done."""
+class MergeScores(MergeOnMultirunEnd):
+    """Hydra callback: merge the multirun's results once all its jobs are done."""
 
-    def on_multirun_end(self, config, **kwargs) -> None:
-        merge(config.hydra.sweep.dir)
+    merge = staticmethod(merge)
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description="Merge score.json files into the figures.")
-    parser.add_argument("directories", nargs="+")
-    parser.add_argument("--out", default=None)
-    args = parser.parse_args()
-    print(merge(*args.directories, out_dir=args.out))
+    command_line(merge, "Merge score.json files into the figures.")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,9 @@
+"""Matplotlib without a display (figures are written to files): ``from .plotting import plt``."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+
+__all__ = ["plt"]
