@@ -90,6 +90,35 @@ def test_scene_matches_reference_file(game):
                                        atol=1e-9, err_msg=f"{field} of {name}")
 
 
+@pytest.mark.parametrize("game", sorted(GAMES))
+def test_scene_steps_exactly_like_the_reference_file(game):
+    """Same state, same controls: our scene and the reference scene (given the legacy body
+    inertials) produce the same trajectory, to the last bit."""
+    env = make_env(game, seed=0)
+    env.reset()
+    ours, ours_data = env.physics.model.ptr, env.physics.data.ptr
+    ref = reference_model(game)
+    bodies = [j for j in range(1, ours.nbody) if not ours.body(j).name.endswith("/")]  # frames
+    assert len(bodies) == ref.nbody - 1
+    for i, j in zip(range(1, ref.nbody), bodies):
+        for field in ("body_mass", "body_inertia", "body_ipos", "body_iquat"):
+            getattr(ref, field)[i] = getattr(ours, field)[j]
+    if game.startswith("sumo"):
+        arena = mujoco.mj_name2id(ref, mujoco.mjtObj.mjOBJ_GEOM, "arena")
+        ref.geom_size[arena] = ours.geom_size[env.batch.ring]
+    ref.opt.solver = mujoco.mjtSolver.mjSOL_PGS  # the spec's solver (RunToGoalAnts names none)
+    ref_data = mujoco.MjData(ref)
+    mujoco.mj_setConst(ref, ref_data)
+    ref_data.qpos[:], ref_data.qvel[:] = ours_data.qpos, ours_data.qvel
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        ours_data.ctrl[:] = ref_data.ctrl[:] = rng.uniform(-1, 1, ours.nu)
+        mujoco.mj_step(ours, ours_data, nstep=5)
+        mujoco.mj_step(ref, ref_data, nstep=5)
+    np.testing.assert_allclose(ours_data.qpos, ref_data.qpos, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ours_data.qvel, ref_data.qvel, rtol=0, atol=1e-10)
+
+
 def test_legacy_masses():
     hum = make_env("you_shall_not_pass").physics.model.ptr
     mass = {hum.body(i).name: hum.body_mass[i] for i in range(hum.nbody)}

@@ -43,15 +43,9 @@ from torchrl_adv.modules.zoo import (
     read_flat_parameters,
 )
 
-ZOO_ROOT = Path(__file__).resolve().parents[2] / "shared" / "agent-zoo"
+from reference_scenes import AGENT_ZOO as ZOO_ROOT
 KICKER_FILE = "kick-and-defend/kicker/agent1_parameters-v1.pkl"
 KICKER_COUNT = GAMES["kick_and_defend"].zoo_element_count
-
-
-@pytest.fixture(autouse=True)
-def _no_zoo_environment(monkeypatch):
-    monkeypatch.delenv(ZOO_ROOT_ENV, raising=False)
-    monkeypatch.delenv(ZOO_CACHE_ENV, raising=False)
 
 
 def zoo_policy(game, name, group, **kwargs):
