@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import torch
 from tensordict.nn import TensorDictSequential
-from torchrl.envs import Compose, EnvCreator, InitTracker, ParallelEnv, TransformedEnv
+from torchrl.collectors import MultiSyncCollector
+from torchrl.envs import Compose, InitTracker, StepCounter, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
@@ -68,14 +69,13 @@ def resolve_player(game: str, name: str, group: str, *, zoo: dict | None = None,
     return Player(str(name), policy)
 
 
-def make_match_env(game: str, players: dict[str, Player], *, num_envs: int = 16,
-                   num_workers: int = 1, seed: int = 0, **game_kwargs) -> TransformedEnv:
-    """Envs for ``players`` (group → player): batched games, optionally over worker processes,
-    with the transforms the players need (recurrent state, masks)."""
+def make_match_env(game: str, players: dict[str, Player], *, num_envs: int = 16, seed: int = 0,
+                   **game_kwargs) -> TransformedEnv:
+    """``num_envs`` batched games for ``players`` (group → player), with the transforms the
+    players need (recurrent state, masks) and the episode length (``step_count``)."""
     game = game_name(game)
-    make = functools.partial(make_env, game, num_envs=num_envs, **game_kwargs)
-    base = make() if num_workers <= 1 else ParallelEnv(num_workers, EnvCreator(make))
-    transforms = [InitTracker()]
+    base = make_env(game, num_envs=num_envs, **game_kwargs)
+    transforms = [InitTracker(), StepCounter(update_done=False)]
     reference = GAMES[game](**game_kwargs)
     for group, player in players.items():
         transforms += player.policy.primers()
@@ -111,41 +111,77 @@ class MatchResult:
         return len(self.winners)
 
 
+class _Tally:
+    """Counts finished episodes with the same quota for every sub-env, so that short episodes
+    are not over-represented, whatever order they end in."""
+
+    def __init__(self, episodes: int, n_envs: int, groups, progress: bool):
+        self.quota = np.full(n_envs, episodes // n_envs) + (np.arange(n_envs) < episodes % n_envs)
+        self.finished = np.zeros(n_envs, np.int64)
+        self.groups, self.winners, self.lengths = tuple(groups), [], []
+        self.bar = tqdm(total=episodes, desc="episodes", disable=not progress, leave=False)
+
+    def add(self, data) -> None:
+        """Count the episodes ending in ``data`` (sub-envs × steps, or sub-envs)."""
+        n = len(self.quota)
+        done = data["next", "done"].reshape(n, -1).numpy()
+        ended_before = self.finished[:, None] + np.cumsum(done, axis=1) - done
+        counted = done & (ended_before < self.quota[:, None])
+        self.winners.append(data["next", "winner"].reshape(n, -1).numpy()[counted])
+        self.lengths.append(data["next", "step_count"].reshape(n, -1).numpy()[counted])
+        self.finished += counted.sum(1)
+        self.bar.update(int(counted.sum()))
+
+    @property
+    def complete(self) -> bool:
+        return bool((self.finished >= self.quota).all())
+
+    def result(self) -> MatchResult:
+        self.bar.close()
+        return MatchResult(self.groups, np.concatenate(self.winners),
+                           np.concatenate(self.lengths))
+
+
+def _exploration(deterministic: bool) -> ExplorationType:
+    return ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+
+
 @torch.no_grad()
 def play(env, policy, episodes: int, groups: tuple[str, str], *, deterministic: bool = False,
-         progress: bool = True, on_step=None) -> MatchResult:
-    """Play ``episodes`` episodes, the same number in every sub-env (so that short episodes are
-    not over-represented), and return their outcomes.
-
-    ``groups`` are the game's groups in player order. ``on_step(data, counting)`` is called with
-    every step's data and the mask of sub-envs whose episodes still count (e.g. to collect
-    activations).
-    """
-    n_envs = int(np.prod(env.batch_size))
-    quota = np.full(n_envs, episodes // n_envs) + (np.arange(n_envs) < episodes % n_envs)
-    finished = np.zeros(n_envs, np.int64)
-    lengths = np.zeros(n_envs, np.int64)
-    winners, episode_lengths = [], []
-    mode = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
-    bar = tqdm(total=episodes, desc="episodes", disable=not progress, leave=False)
-    with set_exploration_type(mode):
+         progress: bool = True) -> MatchResult:
+    """Play ``episodes`` episodes in ``env`` (the same number in every sub-env) and return
+    their outcomes; ``groups`` are the game's groups in player order."""
+    tally = _Tally(episodes, int(np.prod(env.batch_size)), groups, progress)
+    with set_exploration_type(_exploration(deterministic)):
         td = env.reset()
-        while (finished < quota).any():
-            td = policy(td)
-            data, td = env.step_and_maybe_reset(td)
-            if on_step is not None:
-                on_step(data, finished < quota)
-            lengths += 1
-            done = data["next", "done"].reshape(n_envs).numpy()
-            counted = done & (finished < quota)
-            if counted.any():
-                winners.append(data["next", "winner"].reshape(n_envs).numpy()[counted])
-                episode_lengths.append(lengths[counted])
-                finished += counted
-                bar.update(int(counted.sum()))
-            lengths[done] = 0
-    bar.close()
-    return MatchResult(tuple(groups), np.concatenate(winners), np.concatenate(episode_lengths))
+        while not tally.complete:
+            data, td = env.step_and_maybe_reset(policy(td))
+            tally.add(data)
+    return tally.result()
+
+
+def play_in_workers(game: str, players: dict[str, Player], episodes: int, *, num_envs: int,
+                    num_workers: int, seed: int = 0, deterministic: bool = False,
+                    progress: bool = False, steps_per_batch: int = 64,
+                    game_kwargs: dict | None = None) -> MatchResult:
+    """Like :func:`play`, with ``num_workers`` processes each stepping ``num_envs`` games and
+    running a copy of the players (TorchRL's ``MultiSyncCollector``): all cores play."""
+    make = functools.partial(make_match_env, game_name(game), players, num_envs=num_envs,
+                             seed=seed, **(game_kwargs or {}))
+    collector = MultiSyncCollector(
+        [make] * num_workers, joint_policy(players),
+        frames_per_batch=num_workers * num_envs * steps_per_batch, total_frames=-1,
+        exploration_type=_exploration(deterministic), cat_results="stack")
+    collector.set_seed(seed)
+    tally = _Tally(episodes, num_workers * num_envs, GAMES[game_name(game)].groups, progress)
+    try:
+        for data in collector:
+            tally.add(data)
+            if tally.complete:
+                break
+    finally:
+        collector.shutdown()
+    return tally.result()
 
 
 def publish_policy(checkpoint: str | os.PathLike, game: str, name: str,
@@ -163,9 +199,13 @@ def publish_policy(checkpoint: str | os.PathLike, game: str, name: str,
 def play_pairing(game: str, players: dict[str, Player], episodes: int, *, num_envs: int = 16,
                  num_workers: int = 1, seed: int = 0, deterministic: bool = False,
                  progress: bool = False, game_kwargs: dict | None = None) -> MatchResult:
-    """Build the envs for ``players``, play ``episodes`` episodes, close the envs."""
-    env = make_match_env(game, players, num_envs=num_envs, num_workers=num_workers, seed=seed,
-                         **(game_kwargs or {}))
+    """Play ``episodes`` episodes between ``players`` (in worker processes if
+    ``num_workers > 1``)."""
+    if num_workers > 1:
+        return play_in_workers(game, players, episodes, num_envs=num_envs,
+                               num_workers=num_workers, seed=seed, deterministic=deterministic,
+                               progress=progress, game_kwargs=game_kwargs)
+    env = make_match_env(game, players, num_envs=num_envs, seed=seed, **(game_kwargs or {}))
     try:
         return play(env, joint_policy(players), episodes, GAMES[game_name(game)].groups,
                     deterministic=deterministic, progress=progress)
