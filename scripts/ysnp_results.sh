@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The You-Shall-Not-Pass results of the README, after `+experiment=attack_ysnp` has trained the
+# adversary into results/runs/attack_ysnp_ZooV1_s0 (20M steps, the paper's PPO setup):
+# baselines and masked victims with the adversary (N = 1000), the activation analysis, and the
+# defence (fine-tuned victims and the transfer matrix).
+#   bash scripts/ysnp_results.sh [ZOO_ROOT] [DEFENCE_FRAMES]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ZOO_ROOT=${1:-../shared/agent-zoo}
+DEFENCE_FRAMES=${2:-3000000}
+RUN=results/runs/attack_ysnp_ZooV1_s0
+COMMON="zoo.root=$ZOO_ROOT progress=false"
+
+python -c "from torchrl_adv.pipelines.matches import publish_policy as p; \
+print(p('$RUN/adversary.pt', 'you_shall_not_pass', 'Adv1', 'policies'))"
+
+python run.py -m +experiment=score_matrix_ysnp episodes=1000 opponent=ZooO1,Rand,Zero,Adv1 \
+    $COMMON hydra.sweep.dir=results/score_matrix/ysnp
+
+python run.py +experiment=activations env=ysnp "opponents=[Rand,Zero,Adv1]" \
+    "gmm.components=[5,10,20,40]" gmm.max_iter=100 $COMMON \
+    hydra.run.dir=results/activations/ysnp_ZooV1
+
+for MODE in defend_ysnp defend_dual_ysnp; do
+    python run.py +experiment=$MODE defence.adversary=Adv1 attack.total_frames=$DEFENCE_FRAMES \
+        attack.eval_every=500000 attack.eval_episodes=200 $COMMON \
+        hydra.run.dir=results/runs/${MODE}_Adv1_s0
+done
+
+python run.py -m +experiment=score_transfer_ysnp episodes=1000 opponent=ZooO1,Adv1 $COMMON \
+    hydra.sweep.dir=results/score_matrix/ysnp_transfer
