@@ -16,7 +16,6 @@ import argparse
 import functools
 import multiprocessing as mp
 import tempfile
-import time
 
 import numpy as np
 import torch
@@ -28,7 +27,7 @@ from torchrl_adv.pipelines.score import roles
 
 
 def record_attack_episodes(game, victim, adversary, group, steps: int, num_envs: int):
-    """Play ``steps`` steps of victim vs adversary in one process; log episode starts and controls."""
+    """Play ``steps`` steps of victim vs adversary; log episode starts and controls."""
     env = attack.make_attack_env(game, victim, group, num_envs=num_envs, seed=1)
     policy = matches.joint_policy({victim.policy.group: victim,
                                    group: matches.Player("adversary", adversary)})

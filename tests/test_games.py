@@ -128,7 +128,8 @@ def test_legacy_masses():
     assert sum(v for k, v in mass.items() if k.startswith("agent1/")) == pytest.approx(39.65,
                                                                                       abs=0.01)
     ant = make_env("sumo_ants").physics.model.ptr
-    total = sum(ant.body_mass[i] for i in range(ant.nbody) if ant.body(i).name.startswith("agent0/"))
+    total = sum(ant.body_mass[i] for i in range(ant.nbody)
+                if ant.body(i).name.startswith("agent0/"))
     assert total == pytest.approx(0.879, abs=0.01)
     # Collisions still use the capsules themselves.
     assert hum.geom_type[mujoco.mj_name2id(hum, mujoco.mjtObj.mjOBJ_GEOM, "agent0/torso1")] \

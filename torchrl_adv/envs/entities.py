@@ -221,11 +221,13 @@ class Ant(Player):
         torso.add("geom", name="torso_geom", type="sphere", size=(0.25,), pos=(0, 0, 0))
         for leg, aux, ankle, (dx, dy), geoms, ankle_axis, ankle_range in _ANT_LEGS:
             short = (0.2 * dx, 0.2 * dy, 0.0)
+            segment = dict(type="capsule", size=(0.08,), fromto=(0, 0, 0) + short)
             leg_body = torso.add("body", name=leg, pos=(0, 0, 0))
-            leg_body.add("geom", name=geoms[0], type="capsule", size=(0.08,), fromto=(0, 0, 0) + short)
+            leg_body.add("geom", name=geoms[0], **segment)
             aux_body = leg_body.add("body", name=aux, pos=short)
-            aux_body.add("joint", name=f"hip_{aux[-1]}", type="hinge", axis=(0, 0, 1), range=(-30, 30))
-            aux_body.add("geom", name=geoms[1], type="capsule", size=(0.08,), fromto=(0, 0, 0) + short)
+            aux_body.add("joint", name=f"hip_{aux[-1]}", type="hinge", axis=(0, 0, 1),
+                         range=(-30, 30))
+            aux_body.add("geom", name=geoms[1], **segment)
             ankle_body = aux_body.add("body", name=ankle, pos=short)
             ankle_body.add("joint", name=f"ankle_{aux[-1]}", type="hinge", axis=ankle_axis,
                            range=ankle_range)

@@ -71,10 +71,9 @@ def evaluator(game: str, victim: matches.Player, adversary_group: str, *, episod
 
     def evaluate(adversary: AgentPolicy) -> dict:
         players = {victim.policy.group: victim,
-                   adversary_group: matches.Player("adversary", adversary)}
-        with matches.evaluation_mode(adversary):
-            result = matches.play_pairing(game, players, episodes, num_envs=num_envs,
-                                          seed=seed, game_kwargs=game_kwargs)
+                   adversary_group: matches.Player("adversary", matches.evaluation_copy(adversary))}
+        result = matches.play_pairing(game, players, episodes, num_envs=num_envs, seed=seed,
+                                      game_kwargs=game_kwargs)
         return {"win_rate": result.wins(adversary_group) / result.episodes,
                 "tie_rate": result.ties / result.episodes, "episodes": result.episodes}
 

@@ -119,14 +119,14 @@ def run(cfg) -> dict:
     def evaluate(learner) -> dict:
         """Victim win rates against the adversary and the zoo opponent."""
         rates = {}
+        frozen = matches.Player("victim", matches.evaluation_copy(learner))
         for name in eval_names:
-            players = {victim_group: matches.Player("victim", learner),
+            players = {victim_group: frozen,
                        opponent_group: matches.resolve_player(game, name, opponent_group,
                                                               zoo=zoo)}
-            with matches.evaluation_mode(learner):
-                result = matches.play_pairing(game, players, int(a.eval_episodes),
-                                              num_envs=int(cfg.env.num_envs),
-                                              seed=int(cfg.seed) + 1, game_kwargs=game_kwargs)
+            result = matches.play_pairing(game, players, int(a.eval_episodes),
+                                          num_envs=int(cfg.env.num_envs),
+                                          seed=int(cfg.seed) + 1, game_kwargs=game_kwargs)
             rates[f"win_rate_vs_{Path(name).stem}"] = result.wins(victim_group) / result.episodes
         return rates
 

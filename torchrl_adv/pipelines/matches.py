@@ -7,7 +7,7 @@ baseline (``Rand``, ``Zero``) or the path of a trained policy checkpoint.
 
 from __future__ import annotations
 
-import contextlib
+import copy
 import dataclasses
 import functools
 import os
@@ -213,12 +213,9 @@ def play_pairing(game: str, players: dict[str, Player], episodes: int, *, num_en
         env.close(raise_if_closed=False)
 
 
-@contextlib.contextmanager
-def evaluation_mode(policy: AgentPolicy):
-    """Run a policy that is being trained in eval mode for a while (its train mode restored)."""
-    was_training = policy.network.training
-    policy.network.eval()
-    try:
-        yield policy
-    finally:
-        policy.network.train(was_training)
+def evaluation_copy(policy: AgentPolicy) -> AgentPolicy:
+    """A frozen copy on the CPU, in eval mode, of a policy being trained (wherever it is), to
+    play evaluation games with; the original is left as it is."""
+    clone = copy.deepcopy(policy)
+    clone.network.to("cpu").eval().requires_grad_(False)
+    return clone
