@@ -14,6 +14,7 @@ progress: false
 zoo:
   root: ../shared/agent-zoo
   cache_dir: null
+  library: policies
 wandb:
   mode: offline
   project: torchrl-adv
@@ -40,5 +41,6 @@ attack:
   final_episodes: 1000
 victim: ${env.victim}
 victim_group: ${env.victim_group}
-resume: false
+resume: true
 resume_dir: null
+save_as: null

@@ -116,10 +116,11 @@ hydra:
     - +experiment=attack_ysnp
     - zoo.root=../shared/agent-zoo
     - progress=false
+    - resume=true
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=attack_ysnp,progress=false,zoo.root=../shared/agent-zoo
+    override_dirname: +experiment=attack_ysnp,progress=false,resume=true,zoo.root=../shared/agent-zoo
     id: ???
     num: ???
     config_name: config

@@ -1,3 +1,4 @@
 - +experiment=attack_ysnp
 - zoo.root=../shared/agent-zoo
 - progress=false
+- resume=true
