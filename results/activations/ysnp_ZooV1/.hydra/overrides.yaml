@@ -1,0 +1,7 @@
+- +experiment=activations
+- env=ysnp
+- opponents=[Rand,Zero,Adv1]
+- gmm.components=[5,10,20,40]
+- gmm.max_iter=100
+- zoo.root=../shared/agent-zoo
+- progress=false
