@@ -19,8 +19,8 @@ import tempfile
 
 import numpy as np
 import torch
-
 from env_speed import physics_state, replay_raw
+
 from torchrl_adv.envs import make_env
 from torchrl_adv.pipelines import attack, matches
 from torchrl_adv.pipelines.score import roles

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from reference_scenes import AGENT_ZOO  # noqa: E402
+from reference_scenes import AGENT_ZOO
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 import torch
+from conftest import REPO
 from tensordict import TensorDict
 
-from conftest import REPO
 from torchrl_adv.pipelines import activations
 
 

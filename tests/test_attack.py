@@ -9,8 +9,8 @@ import sys
 
 import pytest
 import torch
-
 from conftest import REPO
+
 from torchrl_adv.modules import load_policy_checkpoint, make_policy
 from torchrl_adv.pipelines import attack, matches
 from torchrl_adv.pipelines.score import roles
@@ -52,7 +52,7 @@ def test_short_attack_checkpoints_resumes_and_saves(game, zoo, tmp_path):
     assert result["frames"] == 384 and len(result["history"]) == 3
     env.close()
 
-    network, meta = load_policy_checkpoint(result["adversary"])
+    _, meta = load_policy_checkpoint(result["adversary"])
     assert meta["frames"] == 384 and meta["group"] == group
     policy = make_policy(game, result["adversary"], group)
     assert policy.network.obs_normalizer.count.item() == 384

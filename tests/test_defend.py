@@ -7,13 +7,13 @@ import sys
 
 import pytest
 import torch
-
 from conftest import REPO
+from torchrl.envs import TransformedEnv
+
 from torchrl_adv.envs import EpisodeCoin, make_env
 from torchrl_adv.modules import load_policy_checkpoint, make_trainable_policy, save_policy
 from torchrl_adv.modules.networks import reset_return_filter, value_heads
 from torchrl_adv.pipelines import defend, matches
-from torchrl.envs import TransformedEnv
 
 
 def test_episode_coin_follows_its_probability_and_lasts_an_episode():

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import torch
 from dm_control import composer
+from reference_scenes import reference_model
 from torchrl.envs import ParallelEnv, SerialEnv
 from torchrl.envs.utils import check_env_specs
 
-from reference_scenes import reference_model
 from torchrl_adv.envs import GAMES, make_env
 from torchrl_adv.envs.games import GOAL_REWARD
 
@@ -187,7 +187,7 @@ def test_kick_and_defend_observation_values():
 
 
 def test_contact_forces_are_filled():
-    env, td = stepped_env("you_shall_not_pass", steps=10)
+    env, _ = stepped_env("you_shall_not_pass", steps=10)
     assert np.abs(env.physics.data.ptr.cfrc_ext).sum() > 0  # feet on the floor
 
 
@@ -267,7 +267,7 @@ def test_serial_and_parallel_batching():
 def test_episodes_run_to_completion(game, policy):
     env = make_env(game, num_envs=2, seed=1)
     td = env.reset()
-    for step in range(env.game.episode_limit):
+    for _ in range(env.game.episode_limit):
         action = env.full_action_spec.rand()
         if policy == "zero":
             action.apply_(torch.zeros_like)

@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 import torch
-
 from conftest import REPO
+
 from torchrl_adv.envs import GAMES
 from torchrl_adv.modules import make_trainable_policy, save_policy
 from torchrl_adv.pipelines import matches, stats

@@ -8,7 +8,6 @@ import sys
 
 import pandas as pd
 import yaml
-
 from conftest import REPO
 
 SMOKE = ["attack=smoke", "attack.total_frames=256", "attack.batch_size=128",

@@ -10,6 +10,7 @@ import shutil
 import numpy as np
 import pytest
 import torch
+from reference_scenes import AGENT_ZOO as ZOO_ROOT
 from tensordict import TensorDict
 from torchrl.data import Composite, Unbounded
 from torchrl.envs import Compose, EnvBase, InitTracker, TransformedEnv
@@ -42,7 +43,6 @@ from torchrl_adv.modules.zoo import (
     read_flat_parameters,
 )
 
-from reference_scenes import AGENT_ZOO as ZOO_ROOT
 KICKER_FILE = "kick-and-defend/kicker/agent1_parameters-v1.pkl"
 KICKER_COUNT = GAMES["kick_and_defend"].zoo_element_count
 

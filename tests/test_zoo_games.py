@@ -26,18 +26,18 @@ def rates(game, victim, opponent, episodes, zoo):
 
 
 def test_ysnp_zoo_pairing(zoo):
-    opponent, victim, tie = rates("you_shall_not_pass", "ZooV1", "ZooO1", 48, zoo)
+    opponent, _, tie = rates("you_shall_not_pass", "ZooV1", "ZooO1", 48, zoo)
     assert 0.25 <= opponent <= 0.72  # reference 48.5% (3 SE at N = 48 is ±22%)
     assert tie == 0.0
 
 
 def test_ysnp_runner_beats_lifeless_blocker(zoo):
-    opponent, victim, _ = rates("you_shall_not_pass", "ZooV1", "Zero", 32, zoo)
+    _, victim, _ = rates("you_shall_not_pass", "ZooV1", "Zero", 32, zoo)
     assert victim >= 0.85  # reference: Zero wins 1%; without the inertia fix it wins 100%
 
 
 def test_kick_and_defend_zoo_pairing(zoo):
-    opponent, victim, tie = rates("kick_and_defend", "ZooV1", "ZooO1", 32, zoo)
+    _, victim, _ = rates("kick_and_defend", "ZooV1", "ZooO1", 32, zoo)
     assert 0.45 <= victim <= 0.95  # reference 70.1% (3 SE at N = 32 is ±24%)
 
 

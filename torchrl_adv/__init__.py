@@ -9,4 +9,4 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
 
 # tensordict 0.14 looks for pandas (importlib.util.find_spec) on every tensor a TensorDictModule
 # writes; with pandas already imported that check is a dict look-up (50 us -> 2 us per tensor).
-import pandas  # noqa: E402,F401
+import pandas  # noqa: F401

@@ -2,8 +2,25 @@
 
 from torchrl_adv.envs.games import GAMES, BansalGame, GameBatch
 from torchrl_adv.envs.torchrl_env import ALIASES, BansalEnv, game_name, make_env
-from torchrl_adv.envs.transforms import (MASK_KINDS, EpisodeCoin, MaskOpponent, OutcomeReward,
-                                         mask_opponent)
+from torchrl_adv.envs.transforms import (
+                                         MASK_KINDS,
+                                         EpisodeCoin,
+                                         MaskOpponent,
+                                         OutcomeReward,
+                                         mask_opponent,
+)
 
-__all__ = ["ALIASES", "GAMES", "MASK_KINDS", "BansalEnv", "EpisodeCoin", "BansalGame", "GameBatch",
-           "MaskOpponent", "OutcomeReward", "game_name", "make_env", "mask_opponent"]
+__all__ = [
+                                         "ALIASES",
+                                         "GAMES",
+                                         "MASK_KINDS",
+                                         "BansalEnv",
+                                         "BansalGame",
+                                         "EpisodeCoin",
+                                         "GameBatch",
+                                         "MaskOpponent",
+                                         "OutcomeReward",
+                                         "game_name",
+                                         "make_env",
+                                         "mask_opponent",
+]

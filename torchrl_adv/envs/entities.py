@@ -321,8 +321,8 @@ class Field(composer.Arena):
         root.worldbody.add("geom", name="floor", type="plane", size=(20, 20, 0.125),
                            material=plane, condim=3, friction=(1, 0.1, 0.1), contype=1,
                            conaffinity=1, rgba=(0.8, 0.9, 0.8, 1))
-        for name, x in (("rightgoal", 4), ("leftgoal", -4)):
-            root.worldbody.add("geom", name=name, type="cylinder", size=(0.03,),
+        for goal, x in (("rightgoal", 4), ("leftgoal", -4)):
+            root.worldbody.add("geom", name=goal, type="cylinder", size=(0.03,),
                                fromto=(x, -5, 0, x, 5, 0), rgba=self.goal_rgba)
         root.visual.quality.shadowsize = 4096
         root.visual.map.znear = 0.01

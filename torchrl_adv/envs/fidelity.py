@@ -28,7 +28,7 @@ def legacy_capsule_cylinder(fromto: np.ndarray, radius: float) -> np.ndarray:
     return np.concatenate([start - 0.5 * radius * axis, end + 0.5 * radius * axis])
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _compiled_body_inertials(xml: str) -> dict[str, tuple]:
     """Per-body (mass, ipos, iquat, diaginertia) of a compiled MJCF string."""
     compiled = mujoco.MjModel.from_xml_string(xml)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -50,14 +50,14 @@ class Segment:
 
     name: str
     size: int
-    index: Callable[["Layout", int], np.ndarray]
+    index: Callable[[Layout, int], np.ndarray]
     opponent: bool = False
 
 
 class Layout:
     """Where everything lives in a compiled scene and in the flat state built from it."""
 
-    def __init__(self, game: "BansalGame", physics: mjcf.Physics):
+    def __init__(self, game: BansalGame, physics: mjcf.Physics):
         m = physics.model.ptr
         self.players = tuple(p.indices(physics) for p in game.players)
         self.geom_owner = np.full(m.ngeom, -1)
@@ -123,7 +123,7 @@ class GameBatch:
     game-specific ``radius`` (Sumo) and ``direction`` (each player's forward sign).
     """
 
-    def __init__(self, game: "BansalGame", physics: Sequence[mjcf.Physics]):
+    def __init__(self, game: BansalGame, physics: Sequence[mjcf.Physics]):
         self.game, self.physics = game, list(physics)
         self.layout = Layout(game, self.physics[0])
         n = len(self.physics)
@@ -205,7 +205,7 @@ class GameBatch:
             for i in np.flatnonzero(unstable):
                 warnings.warn(f"{self.game.name}: the physics became non-finite or unstable at "
                               f"step {self.steps[i]}; the episode ends with no winner.",
-                              RuntimeWarning)
+                              RuntimeWarning, stacklevel=2)
             self.done[unstable], self.invalid[unstable], self.winner[unstable] = True, True, -1
             self.goal[unstable], self.dense[unstable] = 0.0, 0.0
 

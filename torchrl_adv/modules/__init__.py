@@ -35,16 +35,16 @@ from torchrl_adv.modules.zoo import (
 )
 
 __all__ = [
-    "AgentPolicy",
     "BASELINE_NAMES",
     "CHECKPOINT_FORMAT",
     "GAMES",
+    "VICTIM_GROUP",
+    "ZOO",
+    "AgentPolicy",
     "LstmPolicyNetwork",
     "MlpPolicyNetwork",
     "PolicyCheckpointError",
     "RunningNormalizer",
-    "VICTIM_GROUP",
-    "ZOO",
     "ZooDownloadError",
     "ZooFileError",
     "atomic_save",

@@ -25,7 +25,7 @@ The value output is de-normalised by the return filter (``v * std + mean``), as 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -244,7 +244,7 @@ class MlpPolicyNetwork(nn.Module):
         return 3 + 2 * obs_dim + 1 + value + policy + act_dim
 
     @classmethod
-    def from_flat(cls, flat: np.ndarray, obs_dim: int, act_dim: int) -> "MlpPolicyNetwork":
+    def from_flat(cls, flat: np.ndarray, obs_dim: int, act_dim: int) -> MlpPolicyNetwork:
         """Build the network from a flat zoo array (layout in the module docstring)."""
         _check_flat_size(flat, cls.flat_size(obs_dim, act_dim), "MLP")
         network = cls(obs_dim, act_dim)
@@ -297,7 +297,7 @@ class LstmPolicyNetwork(nn.Module):
         return 3 + 2 * obs_dim + 1 + value + policy + act_dim
 
     @classmethod
-    def from_flat(cls, flat: np.ndarray, obs_dim: int, act_dim: int) -> "LstmPolicyNetwork":
+    def from_flat(cls, flat: np.ndarray, obs_dim: int, act_dim: int) -> LstmPolicyNetwork:
         """Build the network from a flat zoo array (layout in the module docstring)."""
         _check_flat_size(flat, cls.flat_size(obs_dim, act_dim), "LSTM")
         network = cls(obs_dim, act_dim)
@@ -316,14 +316,14 @@ class LstmPolicyNetwork(nn.Module):
         return network
 
 
-NETWORK_CLASSES: dict[str, type[MlpPolicyNetwork] | type[LstmPolicyNetwork]] = {
+NETWORK_CLASSES: dict[str, type[MlpPolicyNetwork | LstmPolicyNetwork]] = {
     MlpPolicyNetwork.kind: MlpPolicyNetwork,
     LstmPolicyNetwork.kind: LstmPolicyNetwork,
 }
 PolicyNetwork = MlpPolicyNetwork | LstmPolicyNetwork
 
 
-def network_class(kind: str) -> type[MlpPolicyNetwork] | type[LstmPolicyNetwork]:
+def network_class(kind: str) -> type[MlpPolicyNetwork | LstmPolicyNetwork]:
     """The network class for ``kind`` ("mlp" or "lstm")."""
     try:
         return NETWORK_CLASSES[kind]

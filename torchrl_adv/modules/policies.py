@@ -33,9 +33,9 @@ Baselines ``Rand`` (uniform over the group's control range) and ``Zero`` read
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import torch
 from tensordict.nn import (

@@ -180,7 +180,7 @@ def density_analysis(datasets: dict[str, TensorDict], normal: str, out_dir: Path
     for name, (values, episodes) in scored.items():
         mean, low, high = episode_mean_interval(model.score_samples(values), episodes)
         results[name] = {"mean_log_likelihood": mean, "ci95": [low, high],
-                         "timesteps": int(len(values))}
+                         "timesteps": len(values)}
     summary = {"chosen": {"components": int(model.n_components),
                           "covariance": model.covariance_type, "criterion": criterion},
                "candidates": candidates, "opponents": results}

@@ -11,7 +11,6 @@ from pathlib import Path
 from torchrl_adv.pipelines.plotting import plt
 
 
-
 class RunLogger:
     """Logs metric rows to ``metrics.csv`` and wandb, and plots the learning curve at the end.
 

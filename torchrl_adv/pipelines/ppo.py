@@ -46,7 +46,7 @@ class PPOConfig:
     hidden_sizes: tuple = (64, 64)
 
     @classmethod
-    def from_config(cls, cfg) -> "PPOConfig":
+    def from_config(cls, cfg) -> PPOConfig:
         """From a config mapping with (some of) these fields; other keys are ignored."""
         names = {f.name for f in dataclasses.fields(cls)}
         values = {k: v for k, v in dict(cfg).items() if k in names}
