@@ -1,0 +1,7 @@
+- +experiment=defend_ysnp
+- defence.adversary=Adv1
+- attack.total_frames=1500000
+- attack.eval_every=500000
+- attack.eval_episodes=200
+- zoo.root=../shared/agent-zoo
+- progress=false

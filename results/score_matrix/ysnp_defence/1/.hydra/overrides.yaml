@@ -1,0 +1,7 @@
+- +experiment=score
+- env=ysnp
+- victim=ZooSV1
+- opponent=ZooO1
+- episodes=500
+- zoo.root=../shared/agent-zoo
+- progress=False
