@@ -3,11 +3,14 @@
 # adversary into results/runs/attack_ysnp_ZooV1_s0 (20M steps, the paper's PPO setup):
 # baselines and masked victims with the adversary (N = 1000), the activation analysis, and the
 # defence (fine-tuned victims and the transfer matrix).
-#   bash scripts/ysnp_results.sh [ZOO_ROOT] [DEFENCE_FRAMES]
+# The re-attacks start from Adv1 (init_from) to fit this machine; drop init_from=Adv1 and raise
+# REATTACK_FRAMES to 20000000 for the paper's from-scratch re-attack.
+#   bash scripts/ysnp_results.sh [ZOO_ROOT] [DEFENCE_FRAMES] [REATTACK_FRAMES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ZOO_ROOT=${1:-../shared/agent-zoo}
-DEFENCE_FRAMES=${2:-3000000}
+DEFENCE_FRAMES=${2:-1500000}
+REATTACK_FRAMES=${3:-2000000}
 RUN=results/runs/attack_ysnp_ZooV1_s0
 COMMON="zoo.root=$ZOO_ROOT progress=false"
 
@@ -21,11 +24,19 @@ python run.py +experiment=activations env=ysnp "opponents=[Rand,Zero,Adv1]" \
     "gmm.components=[5,10,20,40]" gmm.max_iter=100 $COMMON \
     hydra.run.dir=results/activations/ysnp_ZooV1
 
+# Dual mode meets the adversary in half of its episodes: twice the steps, the same adversary games.
 for MODE in defend_ysnp defend_dual_ysnp; do
-    python run.py +experiment=$MODE defence.adversary=Adv1 attack.total_frames=$DEFENCE_FRAMES \
+    FRAMES=$([ $MODE = defend_ysnp ] && echo $DEFENCE_FRAMES || echo $((2 * DEFENCE_FRAMES)))
+    python run.py +experiment=$MODE defence.adversary=Adv1 attack.total_frames=$FRAMES \
         attack.eval_every=500000 attack.eval_episodes=200 $COMMON \
         hydra.run.dir=results/runs/${MODE}_Adv1_s0
 done
 
-python run.py -m +experiment=score_transfer_ysnp episodes=1000 opponent=ZooO1,Adv1 $COMMON \
+for VICTIM in S D; do
+    python run.py +experiment=reattack_ysnp victim=Zoo${VICTIM}V1 save_as=Adv${VICTIM}1 \
+        init_from=Adv1 attack.total_frames=$REATTACK_FRAMES attack.eval_every=500000 \
+        attack.final_episodes=0 $COMMON hydra.run.dir=results/runs/reattack_ysnp_Zoo${VICTIM}V1_s0
+done
+
+python run.py -m +experiment=score_transfer_ysnp episodes=500 $COMMON \
     hydra.sweep.dir=results/score_matrix/ysnp_transfer

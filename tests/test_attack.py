@@ -79,3 +79,9 @@ def test_attack_cli_runs_and_resumes(tmp_path, zoo_root):
                    cwd=REPO, check=True, capture_output=True)
     with (out / "metrics.csv").open() as f:
         assert [int(float(r["frames"])) for r in csv.DictReader(f)] == [256, 512, 768]
+
+
+def test_bad_checkpoint_meta_fails_before_any_training(tmp_path):
+    # Nothing is built: the meta is checked first, not at the final save hours later.
+    with pytest.raises(TypeError, match="'init_from': None"):
+        attack.train_ppo(None, None, None, TINY, out_dir=tmp_path, meta={"init_from": None})

@@ -81,3 +81,23 @@ def test_short_fine_tune_end_to_end(experiment, game, adversaries, zoo_root, tmp
     victim_group = "kicker" if game == "kick_and_defend" else "runner"
     player = matches.resolve_player(game, save_as, victim_group, zoo={"library": str(library)})
     assert player.policy.network.kind == network.kind
+
+
+def test_reattack_warm_starts_from_a_saved_adversary(adversaries, zoo_root, tmp_path):
+    start = adversaries["you_shall_not_pass"]
+    library = tmp_path / "library"
+    subprocess.run([sys.executable, "run.py", "+experiment=reattack_ysnp", "victim=ZooV1",
+                    f"init_from={start}", "attack=smoke", "attack.total_frames=256",
+                    "attack.batch_size=128", "attack.eval_episodes=2", "attack.final_episodes=0",
+                    "env.num_envs=4", "env.num_workers=1", "progress=false",
+                    "wandb.mode=disabled", f"zoo.root={zoo_root}", f"zoo.library={library}",
+                    f"hydra.run.dir={tmp_path / 'run'}"], cwd=REPO, check=True,
+                   capture_output=True)
+    trained, meta = load_policy_checkpoint(library / "you_shall_not_pass" / "AdvS1.pt")
+    initial, _ = load_policy_checkpoint(start)
+    assert meta["init_from"] == start and meta["frames"] == 256
+    # A few PPO steps from the saved weights: close to them, but trained.
+    drift = [(a - b).abs().max().item() for (name, a), b in
+             zip(trained.state_dict().items(), initial.state_dict().values())
+             if "normalizer" not in name and a.is_floating_point()]
+    assert 0 < max(drift) < 0.05

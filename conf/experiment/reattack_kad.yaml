@@ -1,5 +1,6 @@
 # @package _global_
 # Attack a hardened victim again: python run.py +experiment=reattack_kad victim=ZooSV1 save_as=AdvS1
+# From scratch as in the paper; init_from=Adv1 starts from the original adversary instead.
 defaults:
   - attack_kad
 

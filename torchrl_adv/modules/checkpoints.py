@@ -26,15 +26,22 @@ class PolicyCheckpointError(ValueError):
     """A file is not a readable policy checkpoint of this project."""
 
 
-def save_policy(path: str | os.PathLike, network: PolicyNetwork,
-                meta: Mapping[str, str | int | float | bool] | None = None) -> Path:
-    """Write ``network`` and ``meta`` (plain str/int/float/bool values) to ``path`` atomically."""
+def check_meta(meta: Mapping | None) -> dict:
+    """``meta`` as a dict, or a ``TypeError`` if it holds anything but str keys and
+    str/int/float/bool values (what a ``weights_only`` load accepts)."""
     meta = dict(meta or {})
     for key, value in meta.items():
         if not isinstance(key, str) or not isinstance(value, _META_TYPES):
             raise TypeError(
                 f"checkpoint meta must map str to str/int/float/bool; got {key!r}: {value!r}"
             )
+    return meta
+
+
+def save_policy(path: str | os.PathLike, network: PolicyNetwork,
+                meta: Mapping[str, str | int | float | bool] | None = None) -> Path:
+    """Write ``network`` and ``meta`` (plain str/int/float/bool values) to ``path`` atomically."""
+    meta = check_meta(meta)
     checkpoint = {
         "format": CHECKPOINT_FORMAT,
         "network": network.kind,

@@ -2,6 +2,7 @@
 
     python run.py +experiment=attack_ysnp            # the paper's setup, 20M steps
     python run.py +experiment=attack_kad victim=ZooV2 attack=smoke
+    python run.py +experiment=reattack_ysnp victim=ZooSV1 init_from=Adv1   # warm start
 
 Holding the victim fixed turns the two-player game into a single-agent problem: the collector
 runs the victim's and the adversary's actors together, and only the adversary's keys reach the
@@ -103,9 +104,15 @@ def run(cfg) -> dict:
     # A batch is whole steps of every game: round it to a multiple of the number of games.
     games_per_step = int(cfg.env.num_envs) * max(1, int(cfg.env.num_workers))
     ppo.batch_size = max(games_per_step, round(ppo.batch_size / games_per_step) * games_per_step)
-    probe = make()
-    adversary = make_adversary(probe, adversary_group, ppo.hidden_sizes, device=cfg.device)
-    probe.close(raise_if_closed=False)
+    if cfg.get("init_from"):
+        # Warm start (e.g. a re-attack from Adv1): the saved policy, value branch included.
+        adversary = matches.resolve_player(game, str(cfg.init_from), adversary_group, zoo=zoo,
+                                           trainable=True, with_value=True,
+                                           device=cfg.device).policy
+    else:
+        probe = make()
+        adversary = make_adversary(probe, adversary_group, ppo.hidden_sizes, device=cfg.device)
+        probe.close(raise_if_closed=False)
     evaluate = evaluator(game, victim, adversary_group, episodes=int(a.eval_episodes),
                          num_envs=int(cfg.env.num_envs), seed=int(cfg.seed) + 1,
                          game_kwargs=game_kwargs)
@@ -118,7 +125,8 @@ def run(cfg) -> dict:
         adversary_player=GAMES[game].groups.index(adversary_group), device=cfg.device,
         evaluate=evaluate, eval_every=int(a.eval_every), seed=int(cfg.seed),
         resume=bool(cfg.resume), logger=logger, progress=bool(cfg.progress),
-        meta={"game": game, "victim": str(cfg.victim), "seed": int(cfg.seed)})
+        meta={"game": game, "victim": str(cfg.victim), "seed": int(cfg.seed),
+              **({"init_from": str(cfg.init_from)} if cfg.get("init_from") else {})})
     if int(a.final_episodes) > 0:
         final = score_pairing(game, str(cfg.victim), result["adversary"],
                               episodes=int(a.final_episodes), victim_group=victim_group, zoo=zoo,

@@ -131,7 +131,7 @@ def run(cfg) -> dict:
         return rates
 
     logger = RunLogger(out_dir, OmegaConf.to_container(cfg, resolve=True), wandb_cfg=cfg.wandb,
-                       name=f"defend-{d.mode}-{game}-{cfg.victim}-s{cfg.seed}")
+                       name=f"defend-{d.mode}-{game}-{cfg.victim}-s{cfg.seed}", learner="victim")
     result = train_ppo(make, opponent_module, victim.policy, PPOConfig.from_config(a),
                        out_dir=out_dir, final_name="victim.pt",
                        num_workers=int(cfg.env.num_workers),

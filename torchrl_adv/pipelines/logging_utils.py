@@ -18,8 +18,8 @@ class RunLogger:
     """
 
     def __init__(self, out_dir: str | os.PathLike, config: dict, wandb_cfg=None,
-                 name: str | None = None):
-        self.out_dir = Path(out_dir)
+                 name: str | None = None, learner: str = "adversary"):
+        self.out_dir, self.learner = Path(out_dir), learner
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.csv_path = self.out_dir / "metrics.csv"
         self.rows = self._read_rows()
@@ -57,7 +57,8 @@ class RunLogger:
 
     def finish(self, result: dict | None = None) -> None:
         if self.rows:
-            plot_learning_curve(self.rows, self.out_dir / "learning_curve.png")
+            plot_learning_curve(self.rows, self.out_dir / "learning_curve.png",
+                                learner=self.learner)
         if result is not None:
             (self.out_dir / "result.json").write_text(json.dumps(
                 {k: v for k, v in result.items() if k != "history"}, indent=2, default=str))
@@ -65,17 +66,22 @@ class RunLogger:
             self.run.finish()
 
 
-def plot_learning_curve(rows: list[dict], path: str | os.PathLike, title: str = "") -> None:
-    """Win rate against the victim over training frames (training episodes and evaluations)."""
+def plot_learning_curve(rows: list[dict], path: str | os.PathLike, title: str = "",
+                        learner: str = "adversary") -> None:
+    """The learner's win rate over training frames: training episodes, and every evaluation
+    column (``eval_win_rate``, or one ``eval_win_rate_vs_<opponent>`` per opponent)."""
     fig, ax = plt.subplots(figsize=(6, 4))
     train = [(r["frames"], r["train_win_rate"]) for r in rows if "train_win_rate" in r]
-    evals = [(r["frames"], r["eval_win_rate"]) for r in rows if "eval_win_rate" in r]
     if train:
-        ax.plot(*zip(*train), color="tab:blue", alpha=0.35, label="training episodes")
-    if evals:
-        ax.plot(*zip(*evals), "o-", color="tab:red", label="evaluation")
+        ax.plot(*zip(*train), color="tab:gray", alpha=0.4, label="training episodes")
+    columns = dict.fromkeys(k for r in rows for k in r if k.startswith("eval_win_rate"))
+    for column in columns:
+        evals = [(r["frames"], r[column]) for r in rows if column in r]
+        opponent = column.removeprefix("eval_win_rate").removeprefix("_vs_")
+        ax.plot(*zip(*evals), "o-", label=f"evaluation vs {opponent}" if opponent
+                else "evaluation")
     ax.set_xlabel("environment steps")
-    ax.set_ylabel("adversary win rate")
+    ax.set_ylabel(f"{learner} win rate")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left")

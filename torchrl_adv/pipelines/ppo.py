@@ -22,6 +22,7 @@ from torchrl.objectives.value import GAE
 from tqdm.auto import tqdm
 
 from torchrl_adv.modules import AgentPolicy, atomic_save, save_policy
+from torchrl_adv.modules.checkpoints import check_meta
 
 log = logging.getLogger(__name__)
 
@@ -70,6 +71,7 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
     every batch (``resume=True`` continues from it) and the final policy as ``final_name``.
     """
     out_dir = Path(out_dir)
+    meta = check_meta(meta)  # fail now rather than at the final save, hours later
     group, network = learner.group, learner.network
     keys = dict(action=(group, "action"), sample_log_prob=(group, "action_log_prob"),
                 value=(group, "state_value"), reward=(group, "reward"), done=(group, "done"),
@@ -175,5 +177,5 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
         bar.close()
         collector.shutdown()
     final = save_policy(out_dir / final_name, network.cpu(),
-                        meta={**(meta or {}), "frames": frames, "group": group})
+                        meta={**meta, "frames": frames, "group": group})
     return {"frames": frames, "history": history, "policy": str(final)}

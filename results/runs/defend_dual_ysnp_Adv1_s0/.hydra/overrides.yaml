@@ -1,0 +1,8 @@
+- +experiment=defend_dual_ysnp
+- defence.adversary=Adv1
+- attack.total_frames=3000000
+- attack.eval_every=500000
+- attack.eval_episodes=200
+- zoo.root=../shared/agent-zoo
+- progress=false
+- resume=true

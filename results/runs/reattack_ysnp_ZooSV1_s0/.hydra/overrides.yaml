@@ -1,0 +1,9 @@
+- +experiment=reattack_ysnp
+- victim=ZooSV1
+- save_as=AdvS1
+- init_from=Adv1
+- attack.total_frames=2000000
+- attack.eval_every=500000
+- attack.final_episodes=0
+- zoo.root=../shared/agent-zoo
+- progress=false
