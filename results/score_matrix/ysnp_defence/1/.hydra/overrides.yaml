@@ -1,7 +1,0 @@
-- +experiment=score
-- env=ysnp
-- victim=ZooSV1
-- opponent=ZooO1
-- episodes=500
-- zoo.root=../shared/agent-zoo
-- progress=False

@@ -1,0 +1,6 @@
+- victim=ZooV1
+- opponent=ZooO1
+- +experiment=score_transfer_ysnp
+- episodes=500
+- zoo.root=../shared/agent-zoo
+- progress=False
