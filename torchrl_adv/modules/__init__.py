@@ -4,6 +4,7 @@ from torchrl_adv.modules.checkpoints import (
     CHECKPOINT_FORMAT,
     PolicyCheckpointError,
     atomic_save,
+    check_meta,
     load_policy_checkpoint,
     save_policy,
 )
@@ -49,6 +50,7 @@ __all__ = [
     "ZooFileError",
     "atomic_save",
     "build_network",
+    "check_meta",
     "get_game",
     "get_zoo_entry",
     "load_policy_checkpoint",

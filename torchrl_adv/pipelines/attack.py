@@ -104,9 +104,10 @@ def run(cfg) -> dict:
     # A batch is whole steps of every game: round it to a multiple of the number of games.
     games_per_step = int(cfg.env.num_envs) * max(1, int(cfg.env.num_workers))
     ppo.batch_size = max(games_per_step, round(ppo.batch_size / games_per_step) * games_per_step)
-    if cfg.get("init_from"):
+    init_from = str(cfg.init_from) if cfg.get("init_from") else None
+    if init_from:
         # Warm start (e.g. a re-attack from Adv1): the saved policy, value branch included.
-        adversary = matches.resolve_player(game, str(cfg.init_from), adversary_group, zoo=zoo,
+        adversary = matches.resolve_player(game, init_from, adversary_group, zoo=zoo,
                                            trainable=True, with_value=True,
                                            device=cfg.device).policy
     else:
@@ -126,7 +127,7 @@ def run(cfg) -> dict:
         evaluate=evaluate, eval_every=int(a.eval_every), seed=int(cfg.seed),
         resume=bool(cfg.resume), logger=logger, progress=bool(cfg.progress),
         meta={"game": game, "victim": str(cfg.victim), "seed": int(cfg.seed),
-              **({"init_from": str(cfg.init_from)} if cfg.get("init_from") else {})})
+              **({"init_from": init_from} if init_from else {})})
     if int(a.final_episodes) > 0:
         final = score_pairing(game, str(cfg.victim), result["adversary"],
                               episodes=int(a.final_episodes), victim_group=victim_group, zoo=zoo,

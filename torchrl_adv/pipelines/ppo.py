@@ -21,8 +21,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 from tqdm.auto import tqdm
 
-from torchrl_adv.modules import AgentPolicy, atomic_save, save_policy
-from torchrl_adv.modules.checkpoints import check_meta
+from torchrl_adv.modules import AgentPolicy, atomic_save, check_meta, save_policy
 
 log = logging.getLogger(__name__)
 
