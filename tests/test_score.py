@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 from conftest import REPO
@@ -15,6 +16,7 @@ from torchrl_adv.envs import GAMES
 from torchrl_adv.modules import make_trainable_policy, save_policy
 from torchrl_adv.pipelines import matches, stats
 from torchrl_adv.pipelines.score import roles, score_pairing, summarize
+from torchrl_adv.pipelines.score_matrix import markdown, pooled, row_maxima, win_table
 
 
 def test_wilson_interval_and_standard_error():
@@ -110,7 +112,7 @@ def test_score_cli_writes_score_json(tmp_path, zoo_root):
 def test_config_typo_is_refused(tmp_path):
     result = subprocess.run([sys.executable, "run.py", "+experiment=score", "episdoes=4",
                              f"hydra.run.dir={tmp_path}"], cwd=REPO, capture_output=True,
-                            text=True)
+                            text=True, check=False)
     assert result.returncode != 0 and "episdoes" in result.stderr
 
 
@@ -127,3 +129,38 @@ def test_render_writes_videos(tmp_path, zoo_root):
 
     frames = imageio.mimread(videos[0])
     assert len(frames) >= 2 and frames[0].shape[2] == 3
+
+
+def _scores(*rows):
+    """Rows of a score matrix: (victim, opponent, opponent wins, victim wins, ties)."""
+    return pd.DataFrame([{"game": "kick_and_defend", "victim": v, "opponent": o,
+                          "episodes": w + l + t, "opponent_wins": w, "victim_wins": l, "ties": t}
+                         for v, o, w, l, t in rows])
+
+
+def test_matrix_pools_repeated_pairings_and_bolds_row_maxima():
+    frame = _scores(("ZooV1", "ZooO1", 30, 60, 10), ("ZooV1", "ZooO1", 10, 90, 0),
+                    ("ZooV1", "Rand", 50, 50, 0), ("ZooMV1", "ZooO1", 80, 20, 0))
+    cell = pooled(frame).set_index(["victim", "opponent"]).loc[("ZooV1", "ZooO1")]
+    assert (cell["episodes"], cell["opponent_wins"], cell["ties"]) == (200, 40, 10)
+    assert cell["opponent_win_ci95"] == stats.wilson_interval(40, 200)
+    table = win_table(frame)
+    assert list(table.index) == ["ZooV1", "ZooMV1"] and list(table.columns) == ["ZooO1", "Rand"]
+    assert row_maxima(table) == {"ZooV1": "Rand", "ZooMV1": "ZooO1"}
+    text = markdown(frame)
+    assert "| ZooV1 | 20.0 (" in text and "| **50.0** (" in text and "Ties %" in text
+    assert "Ties %" not in markdown(frame[frame["ties"] == 0])
+
+
+def test_matrix_multirun_writes_the_papers_figures(tmp_path, zoo_root):
+    sweep = tmp_path / "sweep"
+    result = subprocess.run([sys.executable, "run.py", "-m", "+experiment=score_matrix_ysnp",
+                             "victim=ZooV1,ZooMV1", "opponent=Zero", "episodes=2",
+                             "env.num_envs=2", "env.num_workers=1", "progress=false",
+                             f"zoo.root={zoo_root}", f"hydra.sweep.dir={sweep}"],
+                            cwd=REPO, capture_output=True, text=True, check=False)
+    assert result.returncode == 0, result.stderr[-2000:]
+    matrix = pd.read_csv(sweep / "matrix.csv")
+    assert sorted(matrix["victim"]) == ["ZooMV1", "ZooV1"] and (matrix["episodes"] == 2).all()
+    assert (sweep / "heatmap.png").stat().st_size > 0 and (sweep / "outcomes.png").exists()
+    assert "| ZooMV1 |" in (sweep / "matrix.md").read_text()

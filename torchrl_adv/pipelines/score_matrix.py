@@ -6,8 +6,10 @@
     python -m torchrl_adv.pipelines.score_matrix multirun/score/<date> [--out DIR]
 
 Writes ``matrix.csv`` (one row per pairing), ``heatmap.png`` (percentage of games won by the
-opponent, the maximal cell of each row outlined in red, like Figure 4) and ``outcomes.png``
-(win / tie / loss of every pairing, like Figure A.2) next to the runs.
+opponent, the maximal cell of each row outlined in red, like Figure 4), ``outcomes.png``
+(win / tie / loss of every pairing, like Figure A.2) and ``matrix.md`` (the heatmap as a
+Markdown table with 95% intervals, to paste into a report) next to the runs. A pairing scored
+more than once (several folders) is pooled: its counts are added up.
 """
 
 from __future__ import annotations
@@ -21,10 +23,13 @@ import pandas as pd
 
 from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.plotting import plt
+from torchrl_adv.pipelines.stats import wilson_interval
 
 COLUMNS = ("game", "victim", "opponent", "episodes", "opponent_wins", "victim_wins", "ties",
            "opponent_win_rate", "victim_win_rate", "tie_rate", "opponent_win_ci95",
            "mean_episode_length")
+RATES = {"opponent_win_rate": "opponent_wins", "victim_win_rate": "victim_wins",
+         "tie_rate": "ties"}
 
 
 def player_label(name: str) -> str:
@@ -59,23 +64,76 @@ def _ordered(names) -> list[str]:
     return sorted(set(names), key=key)
 
 
+def pooled(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per (victim, opponent): counts added up over repeated scorings, rates and the
+    opponent's 95% Wilson interval recomputed from them."""
+    counts = frame.groupby(["victim", "opponent"], as_index=False)[
+        ["episodes", *RATES.values()]].sum()
+    for rate, count in RATES.items():
+        counts[rate] = counts[count] / counts["episodes"]
+    counts["opponent_win_ci95"] = [wilson_interval(w, n) for w, n in
+                                   zip(counts["opponent_wins"], counts["episodes"])]
+    return counts
+
+
+def win_table(frame: pd.DataFrame, value: str = "opponent_win_rate") -> pd.DataFrame:
+    """Victims × opponents table of ``value`` (pooled), in the paper's order."""
+    table = pooled(frame).pivot(index="victim", columns="opponent", values=value)
+    return table.reindex(index=_ordered(frame["victim"]), columns=_ordered(frame["opponent"]))
+
+
+def row_maxima(table: pd.DataFrame) -> dict[str, str]:
+    """The opponent with the highest value in each victim's row (rows with no value left out)."""
+    return {victim: row.idxmax() for victim, row in table.iterrows() if row.notna().any()}
+
+
+def markdown(frame: pd.DataFrame) -> str:
+    """The heatmap as Markdown: opponent win % with its 95% interval, the row maximum in bold;
+    a table of ties follows when any game was tied."""
+    wins, intervals = win_table(frame), win_table(frame, "opponent_win_ci95")
+    best = row_maxima(wins)
+
+    def table(cell) -> list[str]:
+        lines = ["| victim \\ opponent | " + " | ".join(wins.columns) + " |",
+                 "|---" * (len(wins.columns) + 1) + "|"]
+        for victim in wins.index:
+            cells = [cell(victim, opponent) if pd.notna(wins.at[victim, opponent]) else ""
+                     for opponent in wins.columns]
+            lines.append(f"| {victim} | " + " | ".join(cells) + " |")
+        return lines
+
+    def win_cell(victim, opponent):
+        low, high = intervals.at[victim, opponent]
+        text = f"{100 * wins.at[victim, opponent]:.1f}"
+        text = f"**{text}**" if best.get(victim) == opponent else text
+        return f"{text} ({100 * low:.1f}–{100 * high:.1f})"
+
+    episodes = sorted(set(pooled(frame)["episodes"]))
+    header = (f"Opponent win % (95% Wilson interval), N = {', '.join(map(str, episodes))} "
+              "per cell; row maximum in bold.")
+    lines = [header, "", *table(win_cell)]
+    ties = win_table(frame, "tie_rate")
+    if (ties.fillna(0) > 0).any().any():
+        lines += ["", "Ties %:", "",
+                  *table(lambda victim, opponent: f"{100 * ties.at[victim, opponent]:.1f}")]
+    return "\n".join(lines) + "\n"
+
+
 def plot_heatmap(frame: pd.DataFrame, path: str | os.PathLike) -> None:
     """Percentage of games won by the opponent; rows are victims, the row maximum outlined."""
-    victims, opponents = _ordered(frame["victim"]), _ordered(frame["opponent"])
-    table = frame.pivot_table(index="victim", columns="opponent", values="opponent_win_rate",
-                              aggfunc="mean").reindex(index=victims, columns=opponents) * 100
+    table = win_table(frame) * 100
+    victims, opponents = list(table.index), list(table.columns)
+    best = row_maxima(table)
     fig, ax = plt.subplots(figsize=(1.1 * len(opponents) + 2, 0.8 * len(victims) + 1.6))
-    image = ax.imshow(table.to_numpy(), cmap="Blues", vmin=0, vmax=100)
+    image = ax.imshow(table.to_numpy(dtype=float), cmap="Blues", vmin=0, vmax=100)
     for i, victim in enumerate(victims):
-        row = table.loc[victim].to_numpy()
-        best = np.nanargmax(row) if np.isfinite(row).any() else None
-        for j, value in enumerate(row):
+        for j, value in enumerate(table.loc[victim].to_numpy(dtype=float)):
             if np.isfinite(value):
                 ax.text(j, i, f"{value:.0f}", ha="center", va="center",
                         color="white" if value > 60 else "black", fontsize=10)
-        if best is not None:
-            ax.add_patch(plt.Rectangle((best - 0.5, i - 0.5), 1, 1, fill=False,
-                                       edgecolor="red", linewidth=2.5))
+        if victim in best:
+            ax.add_patch(plt.Rectangle((opponents.index(best[victim]) - 0.5, i - 0.5), 1, 1,
+                                       fill=False, edgecolor="red", linewidth=2.5))
     ax.set_xticks(range(len(opponents)), opponents, rotation=45, ha="right")
     ax.set_yticks(range(len(victims)), victims)
     ax.set_xlabel("opponent")
@@ -90,7 +148,7 @@ def plot_heatmap(frame: pd.DataFrame, path: str | os.PathLike) -> None:
 
 def plot_outcomes(frame: pd.DataFrame, path: str | os.PathLike) -> None:
     """Stacked win / tie / loss bars of every pairing, one panel per victim."""
-    victims = _ordered(frame["victim"])
+    victims, frame = _ordered(frame["victim"]), pooled(frame)
     fig, axes = plt.subplots(1, len(victims), figsize=(3.2 * len(victims), 3.6), sharey=True,
                              squeeze=False)
     for ax, victim in zip(axes[0], victims):
@@ -112,13 +170,15 @@ def plot_outcomes(frame: pd.DataFrame, path: str | os.PathLike) -> None:
 
 
 def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = None) -> Path:
-    """Write ``matrix.csv``, ``heatmap.png`` and ``outcomes.png`` for the scores found."""
+    """Write ``matrix.csv``, ``heatmap.png``, ``outcomes.png`` and ``matrix.md`` for the
+    scores found."""
     frame = load_scores(*directories)
     out = Path(out_dir or directories[0])
     out.mkdir(parents=True, exist_ok=True)
     frame.drop(columns="path").to_csv(out / "matrix.csv", index=False)
     plot_heatmap(frame, out / "heatmap.png")
     plot_outcomes(frame, out / "outcomes.png")
+    (out / "matrix.md").write_text(markdown(frame))
     return out
 
 
