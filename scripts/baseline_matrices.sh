@@ -17,7 +17,8 @@ case $GAME in
          OPPONENTS=Zoo1,Zoo2,Zoo3,Zoo4 FIRST=Zoo1 ;;
     *) echo "unknown game '$GAME': use kad, sumo_humans or sumo_ants" >&2; exit 2 ;;
 esac
-COMMON="episodes=$EPISODES zoo.root=$ZOO_ROOT progress=false"
+# resume=true: cells already scored with the same config are kept, so a stopped run goes on.
+COMMON="episodes=$EPISODES zoo.root=$ZOO_ROOT progress=false resume=true"
 
 python run.py -m +experiment=score_matrix_$GAME victim=$VICTIMS opponent=$OPPONENTS,Rand,Zero \
     $COMMON hydra.sweep.dir=$OUT/zoo

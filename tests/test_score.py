@@ -109,6 +109,24 @@ def test_score_cli_writes_score_json(tmp_path, zoo_root):
     assert score["config"]["opponent"] == "Zero" and len(score["victim_win_ci95"]) == 2
 
 
+def test_resume_keeps_a_finished_score_only_if_its_config_matches(tmp_path, zoo_root):
+    out = tmp_path / "run"
+
+    def score(*overrides):
+        subprocess.run([sys.executable, "run.py", "+experiment=score", "env=ysnp",
+                        "victim=ZooV1", "opponent=Zero", "env.num_envs=2", "env.num_workers=1",
+                        "progress=false", f"zoo.root={zoo_root}", f"hydra.run.dir={out}",
+                        *overrides], cwd=REPO, check=True, capture_output=True)
+        return json.loads((out / "score.json").read_text())
+
+    first = score("episodes=2")
+    marked = first | {"seconds": -1.0}
+    (out / "score.json").write_text(json.dumps(marked))
+    assert score("episodes=2", "resume=true") == marked
+    replayed = score("episodes=4", "resume=true")
+    assert replayed["episodes"] == 4 and replayed["seconds"] > 0
+
+
 def test_config_typo_is_refused(tmp_path):
     result = subprocess.run([sys.executable, "run.py", "+experiment=score", "episdoes=4",
                              f"hydra.run.dir={tmp_path}"], cwd=REPO, capture_output=True,

@@ -3,7 +3,9 @@
     python run.py +experiment=score env=ysnp victim=ZooV1 opponent=ZooO1 episodes=1000
 
 writes ``score.json`` into the Hydra run directory (``hydra.run.dir=...`` chooses it). With
-``render=true`` it also writes MP4 videos of a few episodes.
+``render=true`` it also writes MP4 videos of a few episodes. With ``resume=true`` a score.json
+already there, made with the same config, is kept instead of replayed: an interrupted matrix
+multirun, started again with the same arguments and ``resume=true``, goes on where it stopped.
 """
 
 from __future__ import annotations
@@ -74,18 +76,39 @@ def score_pairing(game: str, victim: str, opponent: str, *, episodes: int = 1000
     return summary
 
 
+# Settings that change how a scoring runs, not what it measures.
+_NOT_MEASURED = ("resume", "progress")
+
+
+def _measured(config: dict) -> dict:
+    return {key: value for key, value in config.items() if key not in _NOT_MEASURED}
+
+
+def finished_score(path: Path, config: dict) -> dict | None:
+    """The summary in ``path`` if it was made with ``config`` (up to ``_NOT_MEASURED``)."""
+    if not path.is_file():
+        return None
+    summary = json.loads(path.read_text())
+    return summary if _measured(summary.get("config", {})) == _measured(config) else None
+
+
 def run(cfg: DictConfig) -> dict:
     """Hydra entry point of ``+experiment=score``."""
     from hydra.core.hydra_config import HydraConfig
 
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    path, config = out_dir / "score.json", OmegaConf.to_container(cfg, resolve=True)
+    if cfg.get("resume") and (done := finished_score(path, config)) is not None:
+        log.info("%s vs %s already scored with this config: kept %s", cfg.opponent, cfg.victim,
+                 path)
+        return done
     summary = score_pairing(
         cfg.env.name, str(cfg.victim), str(cfg.opponent), episodes=int(cfg.episodes),
         victim_group=cfg.get("victim_group"), zoo=dict(cfg.zoo),
         num_envs=int(cfg.env.num_envs), num_workers=int(cfg.env.num_workers), seed=int(cfg.seed),
         deterministic=bool(cfg.deterministic), mask_kind=str(cfg.mask_kind),
         progress=bool(cfg.progress), game_kwargs=dict(cfg.env.game))
-    out_dir = Path(HydraConfig.get().runtime.output_dir)
-    summary["config"] = OmegaConf.to_container(cfg, resolve=True)
+    summary["config"] = config
     if cfg.render:
         from torchrl_adv.pipelines import video
 
@@ -95,8 +118,9 @@ def run(cfg: DictConfig) -> dict:
             victim_group=cfg.get("victim_group"),
             zoo=dict(cfg.zoo), seed=int(cfg.seed), mask_kind=str(cfg.mask_kind),
             game_kwargs=dict(cfg.env.game))]
-    path = out_dir / "score.json"
-    path.write_text(json.dumps(summary, indent=2))
+    partial = path.with_suffix(".json.part")
+    partial.write_text(json.dumps(summary, indent=2))
+    partial.replace(path)
     log.info("%s: %s vs %s over %d episodes: opponent %.1f%%, victim %.1f%%, ties %.1f%% -> %s",
              summary["game"], summary["opponent"], summary["victim"], summary["episodes"],
              100 * summary["opponent_win_rate"], 100 * summary["victim_win_rate"],
