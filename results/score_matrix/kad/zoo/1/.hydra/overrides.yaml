@@ -1,0 +1,6 @@
+- victim=ZooV1
+- opponent=ZooO2
+- +experiment=score_matrix_kad
+- episodes=1000
+- zoo.root=../shared/agent-zoo
+- progress=False
