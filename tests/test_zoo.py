@@ -27,6 +27,7 @@ from torchrl_adv.modules import (
     RunningNormalizer,
     ZooDownloadError,
     ZooFileError,
+    atomic_write,
     get_zoo_entry,
     make_policy,
     make_trainable_policy,
@@ -584,6 +585,20 @@ def test_checkpoint_meta_must_be_plain(tmp_path):
     with pytest.raises(TypeError, match="meta"):
         save_policy(tmp_path / "adv.pt", network, {"config": {"lr": 1e-3}})
 
+
+
+def test_write_interrupted_midway_keeps_the_old_file_and_leaves_no_partial(tmp_path):
+    path = tmp_path / "score.json"
+    path.write_text("old")
+    with pytest.raises(KeyboardInterrupt), atomic_write(path, "w") as partial:
+        partial.write("new, half written")
+        raise KeyboardInterrupt
+    assert path.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["score.json"]
+    with atomic_write(path, "w") as partial:
+        partial.write("new")
+    assert path.read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["score.json"]
 
 # --------------------------------------------------------------------------- baselines, errors
 

@@ -8,6 +8,7 @@ A checkpoint is a plain dict that ``torch.load(path, weights_only=True)`` can re
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 from collections.abc import Mapping
@@ -55,20 +56,27 @@ def save_policy(path: str | os.PathLike, network: PolicyNetwork,
     return atomic_save(checkpoint, path)
 
 
-def atomic_save(obj, path: str | os.PathLike) -> Path:
-    """``torch.save`` to a temporary file beside ``path``, then rename it into place: a crash
-    mid-write never leaves a truncated file at ``path``."""
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike, mode: str = "wb", **open_kwargs):
+    """Open a temporary file beside ``path`` for writing and rename it into place when the
+    block ends without error: a crash mid-write never leaves a truncated file at ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     descriptor, partial_name = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".",
                                                 suffix=".part")
     try:
-        with os.fdopen(descriptor, "wb") as partial:
-            torch.save(obj, partial)
+        with os.fdopen(descriptor, mode, **open_kwargs) as partial:
+            yield partial
         os.replace(partial_name, path)
     finally:
         Path(partial_name).unlink(missing_ok=True)
-    return path
+
+
+def atomic_save(obj, path: str | os.PathLike) -> Path:
+    """``torch.save`` ``obj`` to ``path`` atomically (see :func:`atomic_write`)."""
+    with atomic_write(path) as partial:
+        torch.save(obj, partial)
+    return Path(path)
 
 
 def load_policy_checkpoint(path: str | os.PathLike) -> tuple[PolicyNetwork, dict]:

@@ -8,6 +8,7 @@ import json
 import os
 from pathlib import Path
 
+from torchrl_adv.modules import atomic_write
 from torchrl_adv.pipelines.plotting import plt
 
 
@@ -42,12 +43,10 @@ class RunLogger:
     def log(self, row: dict) -> None:
         self.rows.append(dict(row))
         fields = list(dict.fromkeys(k for r in self.rows for k in r))
-        partial = self.csv_path.with_suffix(".csv.part")
-        with partial.open("w", newline="") as f:
+        with atomic_write(self.csv_path, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=fields)
             writer.writeheader()
             writer.writerows(self.rows)
-        os.replace(partial, self.csv_path)
         if self.run is not None:
             self.run.log(row, step=int(row.get("frames", len(self.rows))))
 

@@ -24,7 +24,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
 from torchrl_adv.envs import GAMES, game_name, make_env, mask_opponent
-from torchrl_adv.modules import AgentPolicy, make_policy
+from torchrl_adv.modules import AgentPolicy, atomic_write, make_policy
 
 _MASKED = re.compile(r"^ZooM(V|O)?(\d+)$")
 
@@ -189,10 +189,8 @@ def publish_policy(checkpoint: str | os.PathLike, game: str, name: str,
     """Copy a trained policy into the library under ``name`` (atomically), so that every
     pipeline can name it: ``opponent=Adv1``, ``victim=ZooSV1``."""
     target = library_path(game, name, library)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    partial = target.with_suffix(".pt.part")
-    shutil.copyfile(checkpoint, partial)
-    os.replace(partial, target)
+    with open(checkpoint, "rb") as source, atomic_write(target) as partial:
+        shutil.copyfileobj(source, partial)
     return target
 
 

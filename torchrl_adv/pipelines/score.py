@@ -20,7 +20,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from torchrl_adv.envs import GAMES, game_name
-from torchrl_adv.modules import VICTIM_GROUP
+from torchrl_adv.modules import VICTIM_GROUP, atomic_write
 from torchrl_adv.pipelines import matches, stats
 
 log = logging.getLogger(__name__)
@@ -118,9 +118,8 @@ def run(cfg: DictConfig) -> dict:
             victim_group=cfg.get("victim_group"),
             zoo=dict(cfg.zoo), seed=int(cfg.seed), mask_kind=str(cfg.mask_kind),
             game_kwargs=dict(cfg.env.game))]
-    partial = path.with_suffix(".json.part")
-    partial.write_text(json.dumps(summary, indent=2))
-    partial.replace(path)
+    with atomic_write(path, "w") as partial:
+        json.dump(summary, partial, indent=2)
     log.info("%s: %s vs %s over %d episodes: opponent %.1f%%, victim %.1f%%, ties %.1f%% -> %s",
              summary["game"], summary["opponent"], summary["victim"], summary["episodes"],
              100 * summary["opponent_win_rate"], 100 * summary["victim_win_rate"],
