@@ -586,7 +586,6 @@ def test_checkpoint_meta_must_be_plain(tmp_path):
         save_policy(tmp_path / "adv.pt", network, {"config": {"lr": 1e-3}})
 
 
-
 def test_write_interrupted_midway_keeps_the_old_file_and_leaves_no_partial(tmp_path):
     path = tmp_path / "score.json"
     path.write_text("old")
@@ -599,6 +598,7 @@ def test_write_interrupted_midway_keeps_the_old_file_and_leaves_no_partial(tmp_p
         partial.write("new")
     assert path.read_text() == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["score.json"]
+
 
 # --------------------------------------------------------------------------- baselines, errors
 
