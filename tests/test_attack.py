@@ -75,6 +75,9 @@ def test_attack_cli_runs_and_resumes(tmp_path, zoo_root):
     assert [int(float(r["frames"])) for r in rows] == [256, 512]
     assert "eval_win_rate" in rows[-1] and float(rows[-1]["fps"]) > 0
 
+    # Killed after logging a batch but before checkpointing it: the resumed run logs it once.
+    with (out / "metrics.csv").open("a") as f:
+        f.write("768" + "," * (len(rows[0]) - 1) + "\n")
     subprocess.run(command[:3] + ["attack.total_frames=768"] + command[4:] + ["resume=true"],
                    cwd=REPO, check=True, capture_output=True)
     with (out / "metrics.csv").open() as f:

@@ -42,13 +42,23 @@ class RunLogger:
 
     def log(self, row: dict) -> None:
         self.rows.append(dict(row))
+        self._write()
+        if self.run is not None:
+            self.run.log(row, step=int(row.get("frames", len(self.rows))))
+
+    def keep_until(self, frames: int) -> None:
+        """Drop rows past ``frames``: a run killed between logging a batch and checkpointing it
+        (or started afresh in an old directory) goes on from its checkpoint without duplicates."""
+        if any(row.get("frames", 0) > frames for row in self.rows):
+            self.rows = [row for row in self.rows if row.get("frames", 0) <= frames]
+            self._write()
+
+    def _write(self) -> None:
         fields = list(dict.fromkeys(k for r in self.rows for k in r))
         with atomic_write(self.csv_path, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=fields)
             writer.writeheader()
             writer.writerows(self.rows)
-        if self.run is not None:
-            self.run.log(row, step=int(row.get("frames", len(self.rows))))
 
     def summary(self, values: dict) -> None:
         if self.run is not None:

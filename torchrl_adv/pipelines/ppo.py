@@ -101,6 +101,8 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
         frames, history = int(state["frames"]), list(state["history"])
         torch.set_rng_state(state["torch_rng"])
         log.info("resumed from %s at %d frames", checkpoint_path, frames)
+    if logger is not None:
+        logger.keep_until(frames)
 
     remaining = max(ppo.total_frames - frames, ppo.batch_size)
     if num_workers > 1:
