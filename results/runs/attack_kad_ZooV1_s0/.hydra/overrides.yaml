@@ -1,0 +1,4 @@
+- +experiment=attack_kad
+- zoo.root=/work/shared/agent-zoo
+- progress=false
+- resume=true
