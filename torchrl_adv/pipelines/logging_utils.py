@@ -23,7 +23,7 @@ class RunLogger:
         self.out_dir, self.learner = Path(out_dir), learner
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.csv_path = self.out_dir / "metrics.csv"
-        self.rows = self._read_rows()
+        self.rows: list[dict] = []
         self.run = None
         mode = (wandb_cfg or {}).get("mode", "offline")
         if mode != "disabled":
@@ -34,23 +34,17 @@ class RunLogger:
                                   entity=wandb_cfg.get("entity"), name=name, id=run_id,
                                   resume="allow", dir=str(self.out_dir), config=config)
 
-    def _read_rows(self) -> list[dict]:
-        if not self.csv_path.exists():
-            return []
-        with self.csv_path.open() as f:
-            return [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(f)]
-
     def log(self, row: dict) -> None:
         self.rows.append(dict(row))
         self._write()
         if self.run is not None:
             self.run.log(row, step=int(row.get("frames", len(self.rows))))
 
-    def keep_until(self, frames: int) -> None:
-        """Drop rows past ``frames``: a run killed between logging a batch and checkpointing it
-        (or started afresh in an old directory) goes on from its checkpoint without duplicates."""
-        if any(row.get("frames", 0) > frames for row in self.rows):
-            self.rows = [row for row in self.rows if row.get("frames", 0) <= frames]
+    def start_from(self, history: list[dict]) -> None:
+        """Start from the rows of the checkpoint the run goes on from (none for a fresh run):
+        a batch logged but never checkpointed, or rows of an older run here, are dropped."""
+        self.rows = [dict(row) for row in history]
+        if self.rows or self.csv_path.exists():
             self._write()
 
     def _write(self) -> None:

@@ -102,7 +102,7 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
         torch.set_rng_state(state["torch_rng"])
         log.info("resumed from %s at %d frames", checkpoint_path, frames)
     if logger is not None:
-        logger.keep_until(frames)
+        logger.start_from(history)
 
     remaining = max(ppo.total_frames - frames, ppo.batch_size)
     if num_workers > 1:
