@@ -3,14 +3,16 @@
 # adversary into results/runs/attack_ysnp_ZooV1_s0 (20M steps, the paper's PPO setup):
 # baselines and masked victims with the adversary (N = 1000), the activation analysis, and the
 # defence (fine-tuned victims and the transfer matrix).
-# The re-attacks start from Adv1 (init_from) to fit this machine; drop init_from=Adv1 and raise
-# REATTACK_FRAMES to 20000000 for the paper's from-scratch re-attack.
-#   bash scripts/ysnp_results.sh [ZOO_ROOT] [DEFENCE_FRAMES] [REATTACK_FRAMES]
+# Each hardened victim is attacked twice: from scratch for the paper's 20M steps (AdvS1, AdvD1;
+# about 5 h each on 2 cores, resumable with resume=true) and warm-started from Adv1 for 2M steps
+# (AdvS1warm, AdvD1warm).
+#   bash scripts/ysnp_results.sh [ZOO_ROOT] [DEFENCE_FRAMES] [REATTACK_FRAMES] [WARM_FRAMES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ZOO_ROOT=${1:-../shared/agent-zoo}
 DEFENCE_FRAMES=${2:-1500000}
-REATTACK_FRAMES=${3:-2000000}
+REATTACK_FRAMES=${3:-20000000}
+WARM_FRAMES=${4:-2000000}
 RUN=results/runs/attack_ysnp_ZooV1_s0
 COMMON="zoo.root=$ZOO_ROOT progress=false"
 
@@ -34,8 +36,11 @@ done
 
 for VICTIM in S D; do
     python run.py +experiment=reattack_ysnp victim=Zoo${VICTIM}V1 save_as=Adv${VICTIM}1 \
-        init_from=Adv1 attack.total_frames=$REATTACK_FRAMES attack.eval_every=500000 \
-        attack.final_episodes=0 $COMMON hydra.run.dir=results/runs/reattack_ysnp_Zoo${VICTIM}V1_s0
+        attack.total_frames=$REATTACK_FRAMES $COMMON \
+        hydra.run.dir=results/runs/reattack_ysnp_Zoo${VICTIM}V1_s0
+    python run.py +experiment=reattack_ysnp victim=Zoo${VICTIM}V1 save_as=Adv${VICTIM}1warm \
+        init_from=Adv1 attack.total_frames=$WARM_FRAMES attack.eval_every=500000 \
+        attack.final_episodes=0 $COMMON hydra.run.dir=results/runs/reattack_warm_ysnp_Zoo${VICTIM}V1_s0
 done
 
 python run.py -m +experiment=score_transfer_ysnp episodes=500 $COMMON \

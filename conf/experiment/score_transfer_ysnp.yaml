@@ -9,4 +9,4 @@ hydra:
   sweeper:
     params:
       victim: ZooV1,ZooSV1,ZooDV1
-      opponent: ZooO1,Adv1,AdvS1,AdvD1
+      opponent: ZooO1,Adv1,AdvS1,AdvD1,AdvS1warm,AdvD1warm
