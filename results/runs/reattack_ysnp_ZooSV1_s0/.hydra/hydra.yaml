@@ -1,6 +1,6 @@
 hydra:
   run:
-    dir: /work/main/results/runs/reattack_scratch_ysnp_ZooSV1_s0
+    dir: /work/main/results/runs/reattack_ysnp_ZooSV1_s0
   sweep:
     dir: multirun/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}
@@ -110,7 +110,7 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra.run.dir=/work/main/results/runs/reattack_scratch_ysnp_ZooSV1_s0
+    - hydra.run.dir=/work/main/results/runs/reattack_ysnp_ZooSV1_s0
     - hydra.mode=RUN
     task:
     - +experiment=reattack_ysnp
@@ -118,10 +118,11 @@ hydra:
     - save_as=null
     - zoo.root=/work/shared/agent-zoo
     - progress=false
+    - resume=true
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=reattack_ysnp,progress=false,save_as=null,victim=ZooSV1,zoo.root=/work/shared/agent-zoo
+    override_dirname: +experiment=reattack_ysnp,progress=false,resume=true,save_as=null,victim=ZooSV1,zoo.root=/work/shared/agent-zoo
     id: ???
     num: ???
     config_name: config
@@ -146,7 +147,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/runs/reattack_scratch_ysnp_ZooSV1_s0
+    output_dir: /work/main/results/runs/reattack_ysnp_ZooSV1_s0
     choices:
       experiment: reattack_ysnp
       attack: paper

@@ -3,3 +3,4 @@
 - save_as=null
 - zoo.root=/work/shared/agent-zoo
 - progress=false
+- resume=true
