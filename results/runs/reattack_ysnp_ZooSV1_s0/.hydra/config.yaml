@@ -44,4 +44,4 @@ victim_group: ${env.victim_group}
 resume: true
 resume_dir: null
 init_from: null
-save_as: null
+save_as: AdvS1

@@ -115,14 +115,14 @@ hydra:
     task:
     - +experiment=reattack_ysnp
     - victim=ZooSV1
-    - save_as=null
+    - save_as=AdvS1
     - zoo.root=/work/shared/agent-zoo
     - progress=false
     - resume=true
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=reattack_ysnp,progress=false,resume=true,save_as=null,victim=ZooSV1,zoo.root=/work/shared/agent-zoo
+    override_dirname: +experiment=reattack_ysnp,progress=false,resume=true,save_as=AdvS1,victim=ZooSV1,zoo.root=/work/shared/agent-zoo
     id: ???
     num: ???
     config_name: config
