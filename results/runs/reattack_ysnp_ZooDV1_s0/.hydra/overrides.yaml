@@ -1,0 +1,5 @@
+- +experiment=reattack_ysnp
+- victim=ZooDV1
+- save_as=null
+- zoo.root=/work/shared/agent-zoo
+- progress=false
