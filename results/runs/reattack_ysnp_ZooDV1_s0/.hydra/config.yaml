@@ -41,7 +41,7 @@ attack:
   final_episodes: 1000
 victim: ZooDV1
 victim_group: ${env.victim_group}
-resume: false
+resume: true
 resume_dir: null
 init_from: null
-save_as: null
+save_as: AdvD1

@@ -115,13 +115,14 @@ hydra:
     task:
     - +experiment=reattack_ysnp
     - victim=ZooDV1
-    - save_as=null
+    - save_as=AdvD1
     - zoo.root=/work/shared/agent-zoo
     - progress=false
+    - resume=true
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=reattack_ysnp,progress=false,save_as=null,victim=ZooDV1,zoo.root=/work/shared/agent-zoo
+    override_dirname: +experiment=reattack_ysnp,progress=false,resume=true,save_as=AdvD1,victim=ZooDV1,zoo.root=/work/shared/agent-zoo
     id: ???
     num: ???
     config_name: config
