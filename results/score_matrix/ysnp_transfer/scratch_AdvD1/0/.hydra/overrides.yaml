@@ -1,0 +1,6 @@
+- victim=ZooV1
+- opponent=AdvD1
+- +experiment=score_transfer_ysnp
+- episodes=500
+- zoo.root=/work/shared/agent-zoo
+- progress=False

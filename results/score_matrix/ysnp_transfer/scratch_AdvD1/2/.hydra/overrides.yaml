@@ -1,0 +1,6 @@
+- victim=ZooDV1
+- opponent=AdvD1
+- +experiment=score_transfer_ysnp
+- episodes=500
+- zoo.root=/work/shared/agent-zoo
+- progress=False

@@ -1,0 +1,198 @@
+hydra:
+  run:
+    dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: results/score_matrix/ysnp_transfer/scratch_AdvD1
+    subdir: ${hydra.job.num}
+  launcher:
+    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+  sweeper:
+    _target_: hydra._internal.core_plugins.basic_sweeper.BasicSweeper
+    max_batch_size: null
+    params:
+      victim: ZooV1,ZooSV1,ZooDV1
+      opponent: ZooO1,Adv1,AdvS1,AdvD1,AdvS1warm,AdvD1warm
+  help:
+    app_name: ${hydra.job.name}
+    header: '${hydra.help.app_name} is powered by Hydra.
+
+      '
+    footer: 'Powered by Hydra (https://hydra.cc)
+
+      Use --hydra-help to view Hydra specific help
+
+      '
+    template: '${hydra.help.header}
+
+      == Configuration groups ==
+
+      Compose your configuration from those groups (group=option)
+
+
+      $APP_CONFIG_GROUPS
+
+
+      == Config ==
+
+      Override anything in the config (foo.bar=value)
+
+
+      $CONFIG
+
+
+      ${hydra.help.footer}
+
+      '
+  hydra_help:
+    template: 'Hydra (${hydra.runtime.version})
+
+      See https://hydra.cc for more info.
+
+
+      == Flags ==
+
+      $FLAGS_HELP
+
+
+      == Configuration groups ==
+
+      Compose your configuration from those groups (For example, append hydra/job_logging=disabled
+      to command line)
+
+
+      $HYDRA_CONFIG_GROUPS
+
+
+      Use ''--cfg hydra'' to Show the Hydra config.
+
+      '
+    hydra_help: ???
+  hydra_logging:
+    version: 1
+    formatters:
+      simple:
+        format: '[%(asctime)s][HYDRA] %(message)s'
+    handlers:
+      console:
+        class: logging.StreamHandler
+        formatter: simple
+        stream: ext://sys.stdout
+    root:
+      level: INFO
+      handlers:
+      - console
+    loggers:
+      logging_example:
+        level: DEBUG
+    disable_existing_loggers: false
+  job_logging:
+    version: 1
+    formatters:
+      simple:
+        format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
+    handlers:
+      console:
+        class: logging.StreamHandler
+        formatter: simple
+        stream: ext://sys.stdout
+      file:
+        class: logging.FileHandler
+        formatter: simple
+        filename: ${hydra.runtime.output_dir}/${hydra.job.name}.log
+    root:
+      level: INFO
+      handlers:
+      - console
+      - file
+    disable_existing_loggers: false
+  callbacks:
+    merge_scores:
+      _target_: torchrl_adv.pipelines.score_matrix.MergeScores
+  env: {}
+  mode: MULTIRUN
+  searchpath: []
+  output_subdir: .hydra
+  overrides:
+    hydra:
+    - hydra.sweep.dir=results/score_matrix/ysnp_transfer/scratch_AdvD1
+    - hydra.mode=MULTIRUN
+    task:
+    - +experiment=score_transfer_ysnp
+    - episodes=500
+    - victim=ZooV1,ZooSV1,ZooDV1
+    - opponent=AdvD1
+    - zoo.root=/work/shared/agent-zoo
+    - progress=false
+  job:
+    name: run
+    chdir: false
+    override_dirname: +experiment=score_transfer_ysnp,episodes=500,opponent=AdvD1,progress=false,victim=ZooV1,ZooSV1,ZooDV1,zoo.root=/work/shared/agent-zoo
+    id: ???
+    num: ???
+    config_name: config
+    env_set: {}
+    env_copy: []
+    config:
+      override_dirname:
+        kv_sep: '='
+        item_sep: ','
+        exclude_keys: []
+  runtime:
+    version: 1.3.8
+    version_base: '1.3'
+    cwd: /work/main
+    config_sources:
+    - path: hydra.conf
+      schema: pkg
+      provider: hydra
+    - path: /work/main/conf
+      schema: file
+      provider: main
+    - path: ''
+      schema: structured
+      provider: schema
+    output_dir: ???
+    choices:
+      experiment: score_transfer_ysnp
+      env: ysnp
+      hydra/env: default
+      hydra/callbacks: merge_scores
+      hydra/job_logging: default
+      hydra/hydra_logging: default
+      hydra/hydra_help: default
+      hydra/help: default
+      hydra/sweeper: basic
+      hydra/launcher: basic
+      hydra/output: default
+  verbose: false
+env:
+  name: you_shall_not_pass
+  victim_group: runner
+  victim: ZooV1
+  opponent: ZooO1
+  num_envs: 32
+  num_workers: 2
+  game:
+    episode_limit: 500
+pipeline: score
+seed: 0
+device: cpu
+progress: false
+zoo:
+  root: /work/shared/agent-zoo
+  cache_dir: null
+  library: policies
+wandb:
+  mode: offline
+  project: torchrl-adv
+  entity: null
+victim: ${env.victim}
+opponent: AdvD1
+victim_group: ${env.victim_group}
+episodes: 500
+deterministic: false
+mask_kind: initialization
+resume: false
+render: false
+render_episodes: 3
+render_max_steps: null
