@@ -4,7 +4,7 @@
 # baselines and masked victims with the adversary (N = 1000), the activation analysis, and the
 # defence (fine-tuned victims and the transfer matrix).
 # Each hardened victim is attacked twice: from scratch for the paper's 20M steps (AdvS1, AdvD1;
-# about 5 h each on 2 cores, resumable with resume=true) and warm-started from Adv1 for 2M steps
+# 4.6 h and 2.9 h on 2 cores, resumable with resume=true) and warm-started from Adv1 for 2M steps
 # (AdvS1warm, AdvD1warm).
 #   bash scripts/ysnp_results.sh [ZOO_ROOT] [DEFENCE_FRAMES] [REATTACK_FRAMES] [WARM_FRAMES]
 set -euo pipefail
