@@ -10,11 +10,12 @@ ZOO_ARG := $(if $(ZOO_ROOT),zoo.root=$(abspath $(ZOO_ROOT)),)
 
 .PHONY: install attack test
 
-$(VENV)/.installed: pyproject.toml
+# constraints.txt pins the exact tested versions (torch first: the CPU build of 2.13.0).
+$(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --upgrade pip
-	$(VENV)/bin/pip install torch==2.13.0
-	$(VENV)/bin/pip install -e ".[test]"
+	$(VENV)/bin/pip install -c constraints.txt torch
+	$(VENV)/bin/pip install -c constraints.txt -e ".[test]"
 	touch $@
 
 install: $(VENV)/.installed
