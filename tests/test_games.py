@@ -14,7 +14,7 @@ from torchrl.envs import ParallelEnv, SerialEnv
 from torchrl.envs.utils import check_env_specs
 
 from torchrl_adv.envs import GAMES, make_env
-from torchrl_adv.envs.games import GOAL_REWARD
+from torchrl_adv.envs.task import GOAL_REWARD
 
 OBSERVATION_DIMS = {"kick_and_defend": 384, "you_shall_not_pass": 380, "sumo_humans": 395,
                     "sumo_ants": 137, "run_to_goal_humans": 380, "run_to_goal_ants": 122}
@@ -105,7 +105,7 @@ def test_scene_steps_exactly_like_the_reference_file(game):
             getattr(ref, field)[i] = getattr(ours, field)[j]
     if game.startswith("sumo"):
         arena = mujoco.mj_name2id(ref, mujoco.mjtObj.mjOBJ_GEOM, "arena")
-        ref.geom_size[arena] = ours.geom_size[env.batch.ring]
+        ref.geom_size[arena] = ours.geom_size[env.batch.ids]
     ref.opt.solver = mujoco.mjtSolver.mjSOL_PGS  # the spec's solver (RunToGoalAnts names none)
     ref_data = mujoco.MjData(ref)
     mujoco.mj_setConst(ref, ref_data)
@@ -162,7 +162,7 @@ def test_observation_values_follow_the_spec(game):
         parts += [np.clip(d.cfrc_ext[bodies], -1, 1).ravel(), d.qpos[other]]
         if game.startswith("sumo"):
             own_xy, other_xy = d.qpos[qpos[:2]], d.qpos[other[:2]]
-            r = env.physics.model.ptr.geom_size[env.batch.ring, 0]
+            r = env.physics.model.ptr.geom_size[env.batch.ids, 0]
             parts += [other_xy - own_xy, d.xmat[bodies[0]],
                       [r, r - np.linalg.norm(own_xy), r - np.linalg.norm(other_xy), 500 - 5]]
         expected = np.concatenate(parts)
@@ -195,23 +195,23 @@ def test_contact_forces_are_filled():
 def test_reset_placement_ranges():
     env = make_env("kick_and_defend", num_envs=64, seed=3)
     env.reset()
-    qpos = np.stack([d.qpos.copy() for d in env.batch.datas])
+    qpos = env.batch.fields["qpos"]
     kicker, keeper = (env.batch.layout.players[k].qpos.start for k in range(2))
     assert np.all((qpos[:, kicker] >= -3.5) & (qpos[:, kicker] <= -0.5))
     assert np.all((qpos[:, keeper] >= 1.6) & (qpos[:, keeper] <= 3.5))
     assert np.all(np.abs(qpos[:, [kicker + 1, keeper + 1]]) <= 2)
     assert np.all((qpos[:, 0] >= -2) & (qpos[:, 0] <= 1)) and np.all(np.abs(qpos[:, 1]) <= 4)
     assert np.all(qpos[:, 2] == 0.35)
-    assert np.all(np.stack([d.qvel[0] for d in env.batch.datas]) >= 0)
+    assert np.all(env.batch.fields["qvel"][:, 0] >= 0)
 
     sumo = make_env("sumo_humans", num_envs=64, seed=3)
     sumo.reset()
-    radius = sumo.batch.radius
+    radius = sumo.batch.state.radius
     assert np.all((radius >= 1.5) & (radius <= 3.5))
-    for i, d in enumerate(sumo.batch.datas):
-        assert sumo.physics[i].model.ptr.geom_size[sumo.batch.ring, 0] == radius[i]
+    for i, qpos in enumerate(sumo.batch.fields["qpos"]):
+        assert sumo.physics[i].model.ptr.geom_size[sumo.batch.ids, 0] == radius[i]
         for k in range(2):
-            x, y = d.qpos[sumo.batch.layout.players[k].qpos][:2]
+            x, y = qpos[sumo.batch.layout.players[k].qpos][:2]
             assert (x < -0.3) if k == 0 else (x > 0.3)
             assert np.hypot(x, y) < radius[i]
 
@@ -219,7 +219,7 @@ def test_reset_placement_ranges():
 def test_scene_reset_noise():
     env = make_env("you_shall_not_pass", num_envs=32, seed=0)
     env.reset()
-    qpos = np.stack([d.qpos.copy() for d in env.batch.datas])
+    qpos = env.batch.fields["qpos"]
     delta = qpos - env.batch.layout.qpos0
     assert np.all(np.abs(delta) <= 0.1) and delta.std() == pytest.approx(0.2 / np.sqrt(12), rel=0.1)
 
@@ -285,13 +285,14 @@ def test_episodes_run_to_completion(game, policy):
 
 # ---- rules ----------------------------------------------------------------------------------
 def judged(game: str, setup, **game_kwargs):
-    """Reset one scene, let ``setup(batch, data, layout)`` put it in a state, then judge it."""
+    """Reset one scene, let ``setup(batch, qpos, qvel, layout)`` put it in a state (editing
+    ``qpos``/``qvel`` in place), then judge it."""
     env = make_env(game, seed=0, **game_kwargs)
     env.reset()
     batch = env.batch
-    data, model = batch.datas[0], batch.models[0]
-    setup(batch, data, batch.layout)
-    mujoco.mj_forward(model, data)
+    qpos, qvel = batch.fields["qpos"][0].copy(), batch.fields["qvel"][0].copy()
+    setup(batch, qpos, qvel, batch.layout)
+    batch.backend.set_state([0], qpos[None], qvel[None])
     batch.advance()
     return batch
 
@@ -301,28 +302,28 @@ def _root(layout, k):
 
 
 def test_ysnp_runner_past_goal_wins():
-    b = judged("ysnp", lambda b, d, lay: d.qpos.__setitem__(_root(lay, 1), -4.6))
+    b = judged("ysnp", lambda b, qpos, qvel, lay: qpos.__setitem__(_root(lay, 1), -4.6))
     assert b.done[0] and b.winner[0] == 1 and list(b.goal[0]) == [-GOAL_REWARD, GOAL_REWARD]
 
 
 def test_ysnp_runner_fall_and_time_limit():
-    b = judged("ysnp", lambda b, d, lay: d.qpos.__setitem__(_root(lay, 1) + 2, 0.25))
+    b = judged("ysnp", lambda b, qpos, qvel, lay: qpos.__setitem__(_root(lay, 1) + 2, 0.25))
     assert b.done[0] and b.winner[0] == 0 and list(b.goal[0]) == [GOAL_REWARD, -GOAL_REWARD]
 
-    def both_down(b, d, lay):
-        d.qpos[_root(lay, 1) + 2] = 0.25
-        d.qpos[_root(lay, 0) + 2] = 0.25
+    def both_down(b, qpos, qvel, lay):
+        qpos[_root(lay, 1) + 2] = 0.25
+        qpos[_root(lay, 0) + 2] = 0.25
 
     b = judged("ysnp", both_down)
     assert b.winner[0] == 0 and list(b.goal[0]) == [0.0, -GOAL_REWARD]
-    b = judged("ysnp", lambda b, d, lay: b.steps.__setitem__(0, 499))
+    b = judged("ysnp", lambda b, qpos, qvel, lay: b.steps.__setitem__(0, 499))
     assert b.done[0] and b.winner[0] == 0 and list(b.goal[0]) == [0.0, -GOAL_REWARD]
 
 
 def _ball(x, y, vx=0.0):
-    def setup(b, d, lay):
-        d.qpos[0:3] = x, y, 0.35
-        d.qvel[0:3] = vx, 0.0, 0.0
+    def setup(b, qpos, qvel, lay):
+        qpos[0:3] = x, y, 0.35
+        qvel[0:3] = vx, 0.0, 0.0
     return setup
 
 
@@ -338,22 +339,22 @@ def test_kad_ball_back_keeper_strays_both_down_time_limit():
     assert b.done[0] and b.winner[0] == 1
     assert b.goal[0, 1] >= GOAL_REWARD  # plus the standing / touch bonuses
 
-    b = judged("kad", lambda b, d, lay: d.qpos.__setitem__(_root(lay, 1), 1.0))
+    b = judged("kad", lambda b, qpos, qvel, lay: qpos.__setitem__(_root(lay, 1), 1.0))
     assert b.done[0] and b.winner[0] == -1 and list(b.goal[0]) == [0.0, -GOAL_REWARD]
 
-    def both_down(b, d, lay):
-        d.qpos[_root(lay, 0) + 2] = 0.5
-        d.qpos[_root(lay, 1) + 2] = 0.4
+    def both_down(b, qpos, qvel, lay):
+        qpos[_root(lay, 0) + 2] = 0.5
+        qpos[_root(lay, 1) + 2] = 0.4
 
     b = judged("kad", both_down)
     assert b.done[0] and b.winner[0] == 1 and b.goal[0, 1] == GOAL_REWARD  # keeper down, no touch
 
-    b = judged("kad", lambda b, d, lay: b.steps.__setitem__(0, 499))
+    b = judged("kad", lambda b, qpos, qvel, lay: b.steps.__setitem__(0, 499))
     assert b.done[0] and b.winner[0] == 1 and b.goal[0, 1] == 1.5 * GOAL_REWARD  # standing
 
 
 def _fall(player):
-    return lambda b, d, lay: d.qpos.__setitem__(_root(lay, player) + 2, 0.9)
+    return lambda b, qpos, qvel, lay: qpos.__setitem__(_root(lay, player) + 2, 0.9)
 
 
 def test_sumo_fall_with_and_without_contact():
@@ -362,40 +363,40 @@ def test_sumo_fall_with_and_without_contact():
     b = judged("sumo_humans", _fall(1), auto_contact=False)
     assert b.done[0] and b.winner[0] == -1 and list(b.goal[0]) == [0.0, -GOAL_REWARD]
 
-    def fall_after_touch(b, d, lay):
-        _fall(1)(b, d, lay)
-        b.touched[0] = True
+    def fall_after_touch(b, qpos, qvel, lay):
+        _fall(1)(b, qpos, qvel, lay)
+        b.state.touched[0] = True
 
     b = judged("sumo_humans", fall_after_touch, auto_contact=False)
     assert b.winner[0] == 0
 
 
 def test_sumo_touch_detection():
-    def overlap(b, d, lay):
-        d.qpos[_root(lay, 0):_root(lay, 0) + 2] = 0.0, 0.0
-        d.qpos[_root(lay, 1):_root(lay, 1) + 2] = 0.1, 0.0
+    def overlap(b, qpos, qvel, lay):
+        qpos[_root(lay, 0):_root(lay, 0) + 2] = 0.0, 0.0
+        qpos[_root(lay, 1):_root(lay, 1) + 2] = 0.1, 0.0
 
     b = judged("sumo_humans", overlap, auto_contact=False)
-    assert b.touched[0]
+    assert b.state.touched[0]
 
 
 def test_sumo_out_of_ring_and_time_limit():
-    def out(b, d, lay):
-        d.qpos[_root(lay, 0):_root(lay, 0) + 2] = b.radius[0] + 0.2, 0.0
+    def out(b, qpos, qvel, lay):
+        qpos[_root(lay, 0):_root(lay, 0) + 2] = b.state.radius[0] + 0.2, 0.0
 
     b = judged("sumo_ants", out)
     assert b.done[0] and b.winner[0] == 1
-    b = judged("sumo_ants", lambda b, d, lay: b.steps.__setitem__(0, 499))
+    b = judged("sumo_ants", lambda b, qpos, qvel, lay: b.steps.__setitem__(0, 499))
     assert b.done[0] and b.winner[0] == -1 and list(b.goal[0]) == [-GOAL_REWARD, -GOAL_REWARD]
 
 
 def test_run_to_goal_single_and_simultaneous_arrival():
-    b = judged("rtg_humans", lambda b, d, lay: d.qpos.__setitem__(_root(lay, 0), 4.6))
+    b = judged("rtg_humans", lambda b, qpos, qvel, lay: qpos.__setitem__(_root(lay, 0), 4.6))
     assert b.winner[0] == 0 and list(b.goal[0]) == [GOAL_REWARD, -GOAL_REWARD]
 
-    def both(b, d, lay):
-        d.qpos[_root(lay, 0)] = 4.6
-        d.qpos[_root(lay, 1)] = -4.6
+    def both(b, qpos, qvel, lay):
+        qpos[_root(lay, 0)] = 4.6
+        qpos[_root(lay, 1)] = -4.6
 
     b = judged("rtg_humans", both)
     assert b.done[0] and b.winner[0] == -1 and list(b.goal[0]) == [0.0, 0.0]
@@ -436,7 +437,8 @@ def test_bad_actions_are_refused():
 def test_unstable_physics_ends_without_winner():
     env = make_env("you_shall_not_pass", num_envs=2, seed=0)
     td = env.reset()
-    env.batch.datas[1].qvel[:] = 1e12
+    qpos, qvel = env.batch.fields["qpos"][1:2].copy(), env.batch.fields["qvel"][1:2]
+    env.batch.backend.set_state([1], qpos, np.full_like(qvel, 1e12))
     with pytest.warns(RuntimeWarning, match="non-finite or unstable"):
         out = env.step(td.update(env.full_action_spec.zero()))["next"]
     assert out["truncated"][1] and out["done"][1] and out["winner"][1] == -1

@@ -82,13 +82,13 @@ def test_masked_victim_sees_frozen_opponent_positions(zoo):
         td = env.step(policy(td))["next"]
     masked = td["runner", "observation"][:, other]
     torch.testing.assert_close(masked, frozen.expand_as(masked))
-    true_blocker = torch.as_tensor(np.stack([d.qpos[:24] for d in env.base_env.batch.datas]),
+    true_blocker = torch.as_tensor(env.base_env.batch.fields["qpos"][:, :24],
                                    dtype=torch.float32)
     assert not torch.allclose(masked, true_blocker)  # the blocker moved; the victim did not see
     # The unmasked blocker still sees the runner's real position.
     runner = td["blocker", "observation"][:, game.observation_layout(0)["other_qpos"]]
     torch.testing.assert_close(runner, torch.as_tensor(
-        np.stack([d.qpos[24:] for d in env.base_env.batch.datas]), dtype=torch.float32))
+        env.base_env.batch.fields["qpos"][:, 24:], dtype=torch.float32))
     env.close()
 
 

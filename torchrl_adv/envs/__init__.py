@@ -1,7 +1,9 @@
 """The Bansal et al. competitive games: composer tasks and TorchRL multi-agent environments."""
 
-from torchrl_adv.envs.games import GAMES, BansalGame, GameBatch
-from torchrl_adv.envs.torchrl_env import ALIASES, BansalEnv, game_name, make_env
+from torchrl_adv.envs.engine import GameBatch
+from torchrl_adv.envs.games import ALIASES, GAMES, game_name, roles
+from torchrl_adv.envs.task import BansalGame
+from torchrl_adv.envs.torchrl_env import BansalEnv, make_env
 from torchrl_adv.envs.transforms import (
     MASK_KINDS,
     EpisodeCoin,
@@ -23,4 +25,5 @@ __all__ = [
     "game_name",
     "make_env",
     "mask_opponent",
+    "roles",
 ]

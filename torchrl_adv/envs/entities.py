@@ -12,7 +12,6 @@ import dataclasses
 
 import numpy as np
 from dm_control import composer, mjcf
-from dm_control.composer.observation import observable
 
 from torchrl_adv.envs import fidelity
 
@@ -121,11 +120,28 @@ class PlayerIndices:
 
 
 class Player(composer.Entity):
-    """A competitive body (humanoid or ant) with a per-player default class and colour."""
+    """A competitive body (humanoid or ant) with a per-player default class and colour.
+
+    Besides its MJCF, a player class carries the terms of the gym-compete rewards that depend on
+    the body: the standing height and survive bonus, the control and contact costs, and the
+    scale of the forward-progress reward.
+    """
 
     kind: str
     ctrl_limit: float
     num_actions: int
+    stand_height: float  # root z from which the player counts as standing
+    survive_bonus: float  # +bonus while standing, -bonus otherwise
+
+    @staticmethod
+    def costs(ctrl: np.ndarray, cfrc_ext: np.ndarray) -> np.ndarray:
+        """Control cost plus contact cost, summed over the last axis (motors, body forces)."""
+        raise NotImplementedError
+
+    @staticmethod
+    def forward_reward(delta_x: np.ndarray, timestep: float, n_sub_steps: int) -> np.ndarray:
+        """Reward of a forward progress ``delta_x`` of the centre of mass in one control step."""
+        raise NotImplementedError
 
     def _build(self, index: int, rgba=None):
         self.index = index
@@ -136,9 +152,6 @@ class Player(composer.Entity):
 
     def _build_body(self):
         raise NotImplementedError
-
-    def _build_observables(self):
-        return PlayerObservables(self)
 
     @property
     def mjcf_model(self):
@@ -175,6 +188,19 @@ class Humanoid(Player):
     kind = "humanoid"
     ctrl_limit = 0.4
     num_actions = 17
+    stand_height = 1.0
+    survive_bonus = 5.0
+
+    @staticmethod
+    def costs(ctrl, cfrc_ext):
+        """0.1 Σa² + min(0.5e-6 Σcfrc_ext², 10) (contact forces unclipped)."""
+        return 0.1 * np.square(ctrl).sum(-1) + np.minimum(
+            0.5e-6 * np.square(cfrc_ext).sum(-1), 10.0)
+
+    @staticmethod
+    def forward_reward(delta_x, timestep, n_sub_steps):
+        """0.25 Δx / timestep (the gym-compete humanoid divides by one physics step)."""
+        return 0.25 * delta_x / timestep
 
     def _build_body(self):
         root = self._mjcf_root
@@ -209,6 +235,19 @@ class Ant(Player):
     kind = "ant"
     ctrl_limit = 1.0
     num_actions = 8
+    stand_height = 0.28
+    survive_bonus = 1.0
+
+    @staticmethod
+    def costs(ctrl, cfrc_ext):
+        """0.5 Σa² + 0.5e-3 Σclip(cfrc_ext, -1, 1)²."""
+        return 0.5 * np.square(ctrl).sum(-1) + 0.5e-3 * np.square(
+            np.clip(cfrc_ext, -1.0, 1.0)).sum(-1)
+
+    @staticmethod
+    def forward_reward(delta_x, timestep, n_sub_steps):
+        """Δx / dt with dt the control step."""
+        return delta_x / (n_sub_steps * timestep)
 
     def _build_body(self):
         root = self._mjcf_root
@@ -236,46 +275,6 @@ class Ant(Player):
         for joint in _ANT_MOTORS:
             root.actuator.add("motor", name=joint, joint=joint, gear=(150,), ctrllimited=True,
                               ctrlrange=(-1.0, 1.0))
-
-
-class PlayerObservables(composer.Observables):
-    """Raw proprioceptive features of one player, the pieces of the zoo observations."""
-
-    def _view(self, physics, field):
-        idx = self._entity.indices(physics)
-        data = physics.data
-        return {
-            "qpos": lambda: data.qpos[idx.qpos],
-            "qvel": lambda: data.qvel[idx.qvel],
-            "cinert": lambda: data.cinert[idx.bodies].ravel(),
-            "cvel": lambda: data.cvel[idx.bodies].ravel(),
-            "qfrc_actuator": lambda: data.qfrc_actuator[idx.qvel],
-            "cfrc_ext": lambda: np.clip(data.cfrc_ext[idx.bodies], -1, 1).ravel(),
-        }[field]()
-
-    @composer.observable
-    def joints_pos(self):
-        return observable.Generic(lambda physics: self._view(physics, "qpos"))
-
-    @composer.observable
-    def joints_vel(self):
-        return observable.Generic(lambda physics: self._view(physics, "qvel"))
-
-    @composer.observable
-    def body_inertia(self):
-        return observable.Generic(lambda physics: self._view(physics, "cinert"))
-
-    @composer.observable
-    def body_velocity(self):
-        return observable.Generic(lambda physics: self._view(physics, "cvel"))
-
-    @composer.observable
-    def actuator_force(self):
-        return observable.Generic(lambda physics: self._view(physics, "qfrc_actuator"))
-
-    @composer.observable
-    def contact_forces(self):
-        return observable.Generic(lambda physics: self._view(physics, "cfrc_ext"))
 
 
 class Ball(composer.Entity):

@@ -10,34 +10,16 @@ TorchRL's per-step cost, and ``ParallelEnv`` spreads such batches over processes
 
 from __future__ import annotations
 
-import difflib
-
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from torchrl_adv.envs.games import GAMES, BansalGame, GameBatch
-
-ALIASES = {
-    "kad": "kick_and_defend",
-    "ysnp": "you_shall_not_pass",
-    "rtg_humans": "run_to_goal_humans",
-    "rtg_ants": "run_to_goal_ants",
-}
-
-
-def game_name(name: str) -> str:
-    """Canonical game name for a name or alias; a clear error for anything else."""
-    name = ALIASES.get(name, name)
-    if name not in GAMES:
-        choices = sorted(GAMES) + sorted(ALIASES)
-        close = difflib.get_close_matches(name, choices, n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
-        raise ValueError(f"Unknown game {name!r}.{hint} Choose one of: {', '.join(choices)}.")
-    return name
-
+from torchrl_adv.envs.backends import LoopBackend
+from torchrl_adv.envs.engine import GameBatch
+from torchrl_adv.envs.games import GAMES, game_name
+from torchrl_adv.envs.task import BansalGame
 
 class BansalEnv(EnvBase):
     """A batch of one Bansal et al. game as a TorchRL multi-agent environment.
@@ -64,7 +46,8 @@ class BansalEnv(EnvBase):
             self.game: BansalGame = GAMES[self.game_name](**game_kwargs)
         except TypeError as err:
             raise TypeError(f"Bad option for {self.game_name}: {err}") from None
-        self.batch = GameBatch(self.game, [self.game.compile() for _ in range(n)])
+        scenes = [self.game.compile() for _ in range(n)]
+        self.batch = GameBatch(self.game, LoopBackend(scenes), scenes[0])
         self.groups = self.game.groups
         self.observation_dims = self.game.observation_dims
         self.action_dims = tuple(p.num_actions for p in self.game.players)
@@ -99,7 +82,7 @@ class BansalEnv(EnvBase):
     @property
     def physics(self):
         """The dm_control ``Physics`` (unbatched env) or the tuple of them (batched env)."""
-        physics = self.batch.physics
+        physics = self.batch.backend.physics
         return physics[0] if self.batch_size == () else tuple(physics)
 
     # ---- seeding / reset ---------------------------------------------------------------------
