@@ -11,9 +11,9 @@ import torch
 from dm_control import composer
 from reference_scenes import reference_model
 from torchrl.envs import ParallelEnv, SerialEnv
-from torchrl.envs.utils import check_env_specs
+from torchrl.envs.utils import MarlGroupMapType, check_env_specs, check_marl_grouping
 
-from torchrl_adv.envs import GAMES, make_env
+from torchrl_adv.envs import GAMES, make_env, roles
 from torchrl_adv.envs.task import GOAL_REWARD
 
 OBSERVATION_DIMS = {"kick_and_defend": 384, "you_shall_not_pass": 380, "sumo_humans": 395,
@@ -117,6 +117,30 @@ def test_scene_steps_exactly_like_the_reference_file(game):
         mujoco.mj_step(ref, ref_data, nstep=5)
     np.testing.assert_allclose(ours_data.qpos, ref_data.qpos, rtol=0, atol=1e-12)
     np.testing.assert_allclose(ours_data.qvel, ref_data.qvel, rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("game", sorted(GAMES))
+def test_game_classes_carry_the_registry_facts(game):
+    game_class = GAMES[game]
+    assert game_class.groups == GROUPS[game]
+    assert game_class.observation_dim == OBSERVATION_DIMS[game]
+    env = make_env(game)
+    assert env.observation_dims == (game_class.observation_dim,) * 2
+    assert env.action_dims == (game_class.action_dim,) * 2
+    assert env.ctrl_limits == (game_class.action_bound,) * 2
+    ctrlrange = env.physics.model.ptr.actuator_ctrlrange
+    np.testing.assert_array_equal(ctrlrange, np.tile([-game_class.action_bound,
+                                                      game_class.action_bound], (len(ctrlrange), 1)))
+
+
+def test_roles_are_the_papers_victim_and_its_opponent():
+    assert roles("kad") == ("kicker", "keeper")
+    assert roles("ysnp") == ("runner", "blocker")
+    assert roles("sumo_ants") == ("player_0", "player_1")
+    assert roles("rtg_humans") == ("player_0", "player_1")  # no victim in the paper: the first
+    assert roles("ysnp", "blocker") == ("blocker", "runner")
+    with pytest.raises(ValueError, match="no group 'goalie'"):
+        roles("kad", "goalie")
 
 
 def test_legacy_masses():
@@ -248,6 +272,16 @@ def test_same_seed_same_episode_and_partial_reset():
 def test_check_env_specs(game):
     check_env_specs(make_env(game, seed=0))
     check_env_specs(make_env(game, num_envs=2, seed=0))
+
+
+@pytest.mark.parametrize("game", sorted(GAMES))
+def test_group_map_follows_torchrl_marl_convention(game):
+    env = make_env(game, num_envs=2)
+    check_marl_grouping(env.group_map, env.agent_names)  # raises on a bad grouping
+    assert env.group_map == MarlGroupMapType.ONE_GROUP_PER_AGENT.get_group_map(env.agent_names)
+    for group in env.group_map:
+        assert (group, "observation") in env.observation_spec.keys(True)
+        assert (group, "action") in env.full_action_spec.keys(True)
 
 
 def test_serial_and_parallel_batching():
@@ -419,6 +453,14 @@ def test_unknown_game_name_suggests():
         make_env("sumo_ant")
     with pytest.raises(TypeError, match="Bad option"):
         make_env("ysnp", auto_contact=False)
+
+
+@pytest.mark.parametrize("option,value", [("num_envs", 0), ("num_envs", 2.5),
+                                          ("episode_limit", 0), ("episode_limit", -5),
+                                          ("episode_limit", True)])
+def test_bad_sizes_are_refused_with_the_allowed_range(option, value):
+    with pytest.raises(ValueError, match=f"{option} must be an integer >= 1"):
+        make_env("ysnp", **{option: value})
 
 
 def test_bad_actions_are_refused():

@@ -22,7 +22,7 @@ from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 from dm_env import specs
 
-from torchrl_adv.envs import entities, fidelity
+from torchrl_adv.envs import checks, entities, fidelity
 from torchrl_adv.envs.layout import Layout, Segment
 from torchrl_adv.envs.backends import LoopBackend
 from torchrl_adv.envs.engine import GameBatch, Outcome
@@ -78,7 +78,8 @@ class BansalGame(composer.Task):
 
     def __init__(self, episode_limit: int = 500, qpos_noise: float = 0.1,
                  qvel_noise: float = 0.1):
-        self.episode_limit = int(episode_limit)
+        self.episode_limit = checks.integer("episode_limit", episode_limit, 1,
+                                            " (control steps before the time limit)")
         self.qpos_noise, self.qvel_noise = float(qpos_noise), float(qvel_noise)
         self._arena = self.arena_class(timestep=self.timestep)
         self._attach_props()

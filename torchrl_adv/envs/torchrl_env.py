@@ -16,6 +16,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from torchrl_adv.envs import checks
 from torchrl_adv.envs.backends import LoopBackend
 from torchrl_adv.envs.engine import GameBatch
 from torchrl_adv.envs.games import GAMES, game_name
@@ -38,9 +39,8 @@ class BansalEnv(EnvBase):
     def __init__(self, game: str, num_envs: int | None = None, *, seed: int | None = None,
                  device: str | torch.device = "cpu", **game_kwargs):
         self.game_name = game_name(game)
-        n = 1 if num_envs is None else int(num_envs)
-        if n < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}.")
+        n = 1 if num_envs is None else checks.integer(
+            "num_envs", num_envs, 1, " (games in the batch; None for one unbatched game)")
         super().__init__(device=device, batch_size=() if num_envs is None else (n,))
         try:
             self.game: BansalGame = GAMES[self.game_name](**game_kwargs)
@@ -78,6 +78,17 @@ class BansalEnv(EnvBase):
         for g in self.groups:
             done[g] = flags()
         self.done_spec = done
+
+    @property
+    def agent_names(self) -> list[str]:
+        """The two players, named by role (the group names)."""
+        return list(self.groups)
+
+    @property
+    def group_map(self) -> dict[str, list[str]]:
+        """TorchRL's multi-agent grouping: one group per player, named by its role
+        (``MarlGroupMapType.ONE_GROUP_PER_AGENT``); each group is a key of the specs."""
+        return {group: [group] for group in self.groups}
 
     @property
     def physics(self):

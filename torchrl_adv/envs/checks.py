@@ -1,0 +1,14 @@
+"""Validation of the options a game or an environment is built with."""
+
+from __future__ import annotations
+
+import numbers
+
+
+def integer(name: str, value, minimum: int, meaning: str = "") -> int:
+    """``value`` as an int, or a ValueError that states the allowed range."""
+    whole = (isinstance(value, numbers.Real) and not isinstance(value, bool)
+             and float(value).is_integer())
+    if not whole or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}{meaning}, got {value!r}.")
+    return int(value)
