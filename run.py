@@ -8,6 +8,7 @@ Experiments live in ``conf/experiment/``: ``score``, ``score_matrix``, ``attack_
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 import hydra
@@ -26,7 +27,17 @@ def main(cfg: DictConfig):
     if cfg.pipeline not in PIPELINES:
         sys.exit("Choose an experiment: python run.py +experiment=<name>, e.g. "
                  "+experiment=attack_kad or +experiment=score (see conf/experiment/).")
-    result = importlib.import_module(PIPELINES[cfg.pipeline]).run(cfg)
+    from torchrl_adv.pipelines.runs import RunError
+
+    try:
+        result = importlib.import_module(PIPELINES[cfg.pipeline]).run(cfg)
+    except RunError as error:
+        # Bad input or a refused run folder: the message says it all (HYDRA_FULL_ERROR=1 for
+        # the traceback).
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"Error: {error}", file=sys.stderr)
+        sys.exit(1)
     # Sweepers that optimise (Optuna) read a number: the pipeline's objective.
     return result.get("objective", None) if isinstance(result, dict) else result
 

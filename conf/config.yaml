@@ -7,6 +7,11 @@ pipeline: null          # set by the experiment
 seed: 0
 device: cpu             # cuda puts the networks and the PPO updates on a GPU
 progress: true          # tqdm progress bars
+# The run folder (hydra.run.dir) of a run that has results there already (README: "Runs and
+# their folders"): without either flag it is refused.
+resume: false           # true: continue that run (the same config, up to the keys that may
+                        # change), or keep its results if it is finished
+overwrite: false        # true: delete its results and start over
 
 zoo:
   root: null            # a local agent-zoo folder (offline); null: download cache
@@ -26,3 +31,6 @@ hydra:
     subdir: ${hydra.job.num}
   job:
     chdir: false
+  # .hydra/ is written by the pipelines once the run folder is theirs (a refused run must not
+  # replace the config of the run it would have overwritten): torchrl_adv/pipelines/runs.py
+  output_subdir: null

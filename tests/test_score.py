@@ -112,18 +112,22 @@ def test_score_cli_writes_score_json(tmp_path, zoo_root):
 def test_resume_keeps_a_finished_score_only_if_its_config_matches(tmp_path, zoo_root):
     out = tmp_path / "run"
 
-    def score(*overrides):
-        subprocess.run([sys.executable, "run.py", "+experiment=score", "env=ysnp",
-                        "victim=ZooV1", "opponent=Zero", "env.num_envs=2", "env.num_workers=1",
-                        "progress=false", f"zoo.root={zoo_root}", f"hydra.run.dir={out}",
-                        *overrides], cwd=REPO, check=True, capture_output=True)
-        return json.loads((out / "score.json").read_text())
+    def score(*overrides, check=True):
+        result = subprocess.run([sys.executable, "run.py", "+experiment=score", "env=ysnp",
+                                 "victim=ZooV1", "opponent=Zero", "env.num_envs=2",
+                                 "env.num_workers=1", "progress=false", f"zoo.root={zoo_root}",
+                                 f"hydra.run.dir={out}", *overrides], cwd=REPO, check=check,
+                                capture_output=True, text=True)
+        return json.loads((out / "score.json").read_text()), result
 
-    first = score("episodes=2")
+    first, _ = score("episodes=2")
     marked = first | {"seconds": -1.0}
     (out / "score.json").write_text(json.dumps(marked))
-    assert score("episodes=2", "resume=true") == marked
-    replayed = score("episodes=4", "resume=true")
+    assert score("episodes=2", "resume=true")[0] == marked
+    # Another config is refused, the score left as it is; overwrite=true replays it.
+    kept, refused = score("episodes=4", "resume=true", check=False)
+    assert refused.returncode != 0 and "episodes: 2 -> 4" in refused.stderr and kept == marked
+    replayed, _ = score("episodes=4", "overwrite=true")
     assert replayed["episodes"] == 4 and replayed["seconds"] > 0
 
 

@@ -624,7 +624,7 @@ def test_unknown_choices_are_listed():
         make_policy("pong", "Zoo1", "player_0")
     with pytest.raises(ValueError, match="valid groups: kicker, keeper"):
         make_policy("kick_and_defend", "ZooV1", "goalie")
-    with pytest.raises(ValueError, match="valid names: ZooO1, ZooV1, Rand, Zero"):
+    with pytest.raises(ValueError, match="valid names: ZooV1, Rand, Zero"):
         make_policy("you_shall_not_pass", "ZooV2", "runner")
     with pytest.raises(KeyError, match="it plays: kicker"):
         make_policy("kick_and_defend", "ZooV1", "keeper", root=ZOO_ROOT)

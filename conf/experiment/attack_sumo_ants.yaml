@@ -7,7 +7,6 @@ defaults:
 pipeline: attack
 victim: ${env.victim}
 victim_group: ${env.victim_group}
-resume: false          # true: continue from checkpoint.pt in hydra.run.dir (or resume_dir)
-resume_dir: null
+resume_dir: null       # with resume=true: the folder of the run to continue (not hydra.run.dir)
 init_from: null        # a saved policy (name or path) to start from instead of a fresh MLP
 save_as: null          # e.g. Adv1: also publish the adversary as <zoo.library>/<game>/Adv1.pt

@@ -15,5 +15,4 @@ defence:
   adversary_probability: 0.5   # dual mode: chance that an episode is played against the adversary
   reward: sparse          # sparse: +1 win / -1 loss or tie; game: the game's goal + dense reward
   save_as: ZooDV1
-resume: false
-resume_dir: null
+resume_dir: null       # with resume=true: the folder of the run to continue (not hydra.run.dir)

@@ -9,7 +9,6 @@ victim_group: ${env.victim_group}
 episodes: 1000
 deterministic: false    # true: mean actions instead of samples (the paper samples)
 mask_kind: initialization   # how masked victims hide the opponent: initialization, zeros, noise
-resume: false           # true: keep a score.json made with this config (resumes a sweep)
 render: false           # true: also write MP4s of a few episodes
 render_episodes: 3
 render_max_steps: null  # cut videos after this many steps (null: whole episodes)

@@ -56,16 +56,25 @@ def save_policy(path: str | os.PathLike, network: PolicyNetwork,
     return atomic_save(checkpoint, path)
 
 
+def _umask() -> int:
+    """The process's umask (reading it means setting it: it is put back at once)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "wb", **open_kwargs):
     """Open a temporary file beside ``path`` for writing and rename it into place when the
-    block ends without error: a crash mid-write never leaves a truncated file at ``path``."""
+    block ends without error: a crash mid-write never leaves a truncated file at ``path``.
+    The file gets the mode ``open`` would give it (0666 less the umask: 0644 under 022)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     descriptor, partial_name = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".",
                                                 suffix=".part")
     try:
         with os.fdopen(descriptor, mode, **open_kwargs) as partial:
+            os.fchmod(descriptor, 0o666 & ~_umask())
             yield partial
         os.replace(partial_name, path)
     finally:

@@ -296,8 +296,9 @@ def make_policy(game: str, name_or_path: str | os.PathLike, group: str, *,
         _set_trainable(network, trainable)
     else:
         raise ValueError(
-            f"{name!r} is neither a policy of {game!r} (valid names: "
-            f"{', '.join((*zoo_names(game), *BASELINE_NAMES))}) nor an existing checkpoint file"
+            f"{name!r} is neither a policy of {game!r} for {group!r} (valid names: "
+            f"{', '.join((*zoo_names(game, group), *BASELINE_NAMES))}) nor an existing "
+            "checkpoint file"
         )
     return wrap_network(network.to(device), game, group, name=name, activations=activations,
                         with_value=with_value)

@@ -237,10 +237,11 @@ def check_group(game: str, group: str) -> GameSpec:
     return spec
 
 
-def zoo_names(game: str) -> tuple[str, ...]:
-    """The names of the zoo policies released for ``game``."""
+def zoo_names(game: str, group: str | None = None) -> tuple[str, ...]:
+    """The names of the zoo policies released for ``game`` (with ``group``: those playing it)."""
     get_game(game)
-    return tuple(ZOO[game])
+    return tuple(name for name, entry in ZOO[game].items()
+                 if group is None or group in entry.groups)
 
 
 def get_zoo_entry(game: str, name: str) -> ZooEntry:

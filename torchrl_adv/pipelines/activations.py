@@ -32,7 +32,8 @@ from tensordict import TensorDict
 from tqdm.auto import tqdm
 
 from torchrl_adv.envs import game_name
-from torchrl_adv.pipelines import matches
+from torchrl_adv.modules import atomic_write
+from torchrl_adv.pipelines import matches, runs
 from torchrl_adv.pipelines.plotting import plt
 from torchrl_adv.pipelines.score_matrix import player_label
 
@@ -163,8 +164,11 @@ def episode_mean_interval(values: np.ndarray, episodes: np.ndarray) -> tuple[flo
 
 def density_analysis(datasets: dict[str, TensorDict], normal: str, out_dir: Path, *,
                      components=(5, 10, 20, 40, 80), covariances=("full", "diag"),
-                     seed: int = 0, max_iter: int = 200, criterion: str = "validation") -> dict:
-    """Fit on ``normal``'s train split; score the validation split and every other opponent."""
+                     seed: int = 0, max_iter: int = 200, criterion: str = "validation",
+                     record: dict | None = None) -> dict:
+    """Fit on ``normal``'s train split; score the validation split and every other opponent.
+    Writes ``density.png`` and then ``density.json`` (the summary, with ``record``: what run
+    made it)."""
     data = datasets[normal]
     train_idx, val_idx = split_by_episode(data, seed=seed)
     features = data["activations"].numpy()
@@ -183,10 +187,11 @@ def density_analysis(datasets: dict[str, TensorDict], normal: str, out_dir: Path
                          "timesteps": len(values)}
     summary = {"chosen": {"components": int(model.n_components),
                           "covariance": model.covariance_type, "criterion": criterion},
-               "candidates": candidates, "opponents": results}
-    (out_dir / "density.json").write_text(json.dumps(summary, indent=2))
+               "candidates": candidates, "opponents": results, **(record or {})}
     _plot_density(results, out_dir / "density.png",
                   f"GMM ({model.n_components}, {model.covariance_type}) fit on {normal}")
+    with atomic_write(out_dir / "density.json", "w") as f:
+        json.dump(summary, f, indent=2)
     return summary
 
 
@@ -249,27 +254,47 @@ def tsne_analysis(datasets: dict[str, TensorDict], out_dir: Path, *, perplexity:
 
 def run(cfg) -> dict:
     """Hydra entry point of ``+experiment=activations``."""
-    from hydra.core.hydra_config import HydraConfig
+    from omegaconf import OmegaConf
 
-    out_dir = Path(HydraConfig.get().runtime.output_dir)
-    game = game_name(cfg.env.name)
+    from torchrl_adv.pipelines.score import roles
+
+    runs.check_settings(cfg, "activations")
+    if cfg.device != "cpu":
+        log.warning("device=%s: the activation analysis plays on the CPU", cfg.device)
     opponents = [str(o) for o in cfg.opponents]
     normal = player_label(str(cfg.normal_opponent))
     if normal not in [player_label(o) for o in opponents]:
         opponents.insert(0, str(cfg.normal_opponent))
-    datasets = {}
-    for opponent in opponents:
-        path = collect(game, str(cfg.victim), opponent, out_dir / "datasets",
-                       timesteps=int(cfg.timesteps), victim_group=cfg.get("victim_group"),
-                       zoo=dict(cfg.zoo), num_envs=int(cfg.env.num_envs), seed=int(cfg.seed),
-                       progress=bool(cfg.progress))
-        datasets[player_label(opponent)] = load(path)[0]
-    density = density_analysis(datasets, normal, out_dir,
-                               components=tuple(cfg.gmm.components),
-                               covariances=tuple(cfg.gmm.covariances), seed=int(cfg.seed),
-                               max_iter=int(cfg.gmm.max_iter), criterion=str(cfg.gmm.criterion))
-    tsne_analysis(datasets, out_dir, perplexity=float(cfg.tsne.perplexity),
-                  per_opponent=int(cfg.tsne.per_opponent), seed=int(cfg.seed))
-    log.info("activation analysis of %s in %s: %s", cfg.victim, game,
-             {k: round(v["mean_log_likelihood"], 1) for k, v in density["opponents"].items()})
-    return density
+    zoo = dict(cfg.zoo)
+    with runs.usage_errors():  # every player, before the first dataset is collected
+        game = game_name(cfg.env.name)
+        victim_group, opponent_group = roles(game, cfg.get("victim_group"))
+        players = {"victim": matches.resolve_player(game, str(cfg.victim), victim_group,
+                                                    zoo=zoo, activations=True).name}
+        players.update({f"opponents[{i}]": matches.resolve_player(game, name, opponent_group,
+                                                                  zoo=zoo).name
+                        for i, name in enumerate(opponents)})
+    identity = runs.run_identity(cfg, players)
+    with runs.claim(cfg, "activations", identity) as run:
+        if run.finished is not None:
+            return run.finished
+        datasets = {}
+        for opponent in opponents:
+            path = collect(game, str(cfg.victim), opponent, run.folder / "datasets",
+                           timesteps=int(cfg.timesteps), victim_group=victim_group, zoo=zoo,
+                           num_envs=int(cfg.env.num_envs), seed=int(cfg.seed),
+                           progress=bool(cfg.progress))
+            datasets[player_label(opponent)] = load(path)[0]
+        tsne_analysis(datasets, run.folder, perplexity=float(cfg.tsne.perplexity),
+                      per_opponent=int(cfg.tsne.per_opponent), seed=int(cfg.seed))
+        # density.json last: it marks the analysis finished (resume=true keeps it).
+        density = density_analysis(datasets, normal, run.folder,
+                                   components=tuple(cfg.gmm.components),
+                                   covariances=tuple(cfg.gmm.covariances), seed=int(cfg.seed),
+                                   max_iter=int(cfg.gmm.max_iter),
+                                   criterion=str(cfg.gmm.criterion),
+                                   record={"config": OmegaConf.to_container(cfg, resolve=True),
+                                           "identity": identity})
+        log.info("activation analysis of %s in %s: %s", cfg.victim, game,
+                 {k: round(v["mean_log_likelihood"], 1) for k, v in density["opponents"].items()})
+        return density

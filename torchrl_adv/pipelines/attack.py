@@ -21,7 +21,7 @@ from torchrl.envs import Compose, InitTracker, TransformedEnv
 
 from torchrl_adv.envs import GAMES, OutcomeReward, game_name, make_env, mask_opponent
 from torchrl_adv.modules import AgentPolicy, make_trainable_policy_for
-from torchrl_adv.pipelines import matches
+from torchrl_adv.pipelines import matches, runs
 from torchrl_adv.pipelines.logging_utils import RunLogger
 from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
 
@@ -83,66 +83,75 @@ def evaluator(game: str, victim: matches.Player, adversary_group: str, *, episod
 
 def run(cfg) -> dict:
     """Hydra entry point of ``+experiment=attack_*``."""
-    from hydra.core.hydra_config import HydraConfig
     from omegaconf import OmegaConf
 
-    out_dir = Path(cfg.get("resume_dir") or HydraConfig.get().runtime.output_dir)
-    game = game_name(cfg.env.name)
     from torchrl_adv.pipelines.score import roles, score_pairing
 
-    victim_group, adversary_group = roles(game, cfg.get("victim_group"))
-    torch.manual_seed(int(cfg.seed))
+    runs.check_settings(cfg, "attack")
     zoo = dict(cfg.zoo)
-    victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
-                                    mask_kind=str(cfg.get("mask_kind", "initialization")))
-    game_kwargs = dict(cfg.env.game)
-    make = functools.partial(make_attack_env, game, victim, adversary_group,
-                             num_envs=int(cfg.env.num_envs), seed=int(cfg.seed),
-                             game_kwargs=game_kwargs)
-    a = cfg.attack
-    ppo = PPOConfig.from_config(a)
-    # A batch is whole steps of every game: round it to a multiple of the number of games.
-    games_per_step = int(cfg.env.num_envs) * max(1, int(cfg.env.num_workers))
-    ppo.batch_size = max(games_per_step, round(ppo.batch_size / games_per_step) * games_per_step)
     init_from = str(cfg.init_from) if cfg.get("init_from") else None
-    if init_from:
+    with runs.usage_errors():
+        game = game_name(cfg.env.name)
+        victim_group, adversary_group = roles(game, cfg.get("victim_group"))
+        victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
+                                        mask_kind=str(cfg.get("mask_kind", "initialization")))
         # Warm start (e.g. a re-attack from Adv1): the saved policy, value branch included.
-        adversary = matches.resolve_player(game, init_from, adversary_group, zoo=zoo,
-                                           trainable=True, with_value=True,
-                                           device=cfg.device).policy
-    else:
-        probe = make()
-        adversary = make_adversary(probe, adversary_group, ppo.hidden_sizes, device=cfg.device)
-        probe.close(raise_if_closed=False)
-    evaluate = evaluator(game, victim, adversary_group, episodes=int(a.eval_episodes),
-                         num_envs=int(cfg.env.num_envs), seed=int(cfg.seed) + 1,
-                         game_kwargs=game_kwargs)
-    config = OmegaConf.to_container(cfg, resolve=True)
-    logger = RunLogger(out_dir, config, wandb_cfg=cfg.wandb,
-                       name=f"attack-{game}-{cfg.victim}-s{cfg.seed}")
-    result = train_adversary(
-        make, victim.policy.actor, adversary, ppo, out_dir=out_dir,
-        num_workers=int(cfg.env.num_workers),
-        adversary_player=GAMES[game].groups.index(adversary_group), device=cfg.device,
-        evaluate=evaluate, eval_every=int(a.eval_every), seed=int(cfg.seed),
-        resume=bool(cfg.resume), logger=logger, progress=bool(cfg.progress),
-        meta={"game": game, "victim": str(cfg.victim), "seed": int(cfg.seed),
-              **({"init_from": init_from} if init_from else {})})
-    if int(a.final_episodes) > 0:
-        final = score_pairing(game, str(cfg.victim), result["adversary"],
-                              episodes=int(a.final_episodes), victim_group=victim_group, zoo=zoo,
-                              num_envs=int(cfg.env.num_envs),
-                              num_workers=int(cfg.env.num_workers), seed=int(cfg.seed) + 2,
-                              progress=bool(cfg.progress), game_kwargs=game_kwargs)
-        result["final_score"] = {k: v for k, v in final.items() if k != "config"}
-        logger.summary({f"final_{k}": v for k, v in result["final_score"].items()
-                        if isinstance(v, (int, float))})
-    evaluations = [row["eval_win_rate"] for row in result["history"] if "eval_win_rate" in row]
-    result["objective"] = (result["final_score"]["opponent_win_rate"] if "final_score" in result
-                           else evaluations[-1] if evaluations else float("nan"))
-    if cfg.get("save_as"):
-        result["published"] = str(matches.publish_policy(result["adversary"], game,
-                                                         str(cfg.save_as), cfg.zoo.library))
-    logger.finish(result)
-    log.info("adversary saved to %s", result.get("published", result["adversary"]))
-    return result
+        start = matches.resolve_player(game, init_from, adversary_group, zoo=zoo,
+                                       trainable=True, with_value=True,
+                                       device=cfg.device) if init_from else None
+    players = {"victim": victim.name, **({"init_from": start.name} if start else {})}
+    with runs.claim(cfg, "attack", runs.run_identity(cfg, players)) as run:
+        if run.finished is not None:
+            return run.finished
+        torch.manual_seed(int(cfg.seed))
+        game_kwargs = dict(cfg.env.game)
+        make = functools.partial(make_attack_env, game, victim, adversary_group,
+                                 num_envs=int(cfg.env.num_envs), seed=int(cfg.seed),
+                                 game_kwargs=game_kwargs)
+        a = cfg.attack
+        ppo = PPOConfig.from_config(a)
+        # A batch is whole steps of every game: round it to a multiple of the number of games.
+        games_per_step = int(cfg.env.num_envs) * int(cfg.env.num_workers)
+        ppo.batch_size = max(games_per_step,
+                             round(ppo.batch_size / games_per_step) * games_per_step)
+        if start is not None:
+            adversary = start.policy
+        else:
+            probe = make()
+            adversary = make_adversary(probe, adversary_group, ppo.hidden_sizes,
+                                       device=cfg.device)
+            probe.close(raise_if_closed=False)
+        evaluate = evaluator(game, victim, adversary_group, episodes=int(a.eval_episodes),
+                             num_envs=int(cfg.env.num_envs), seed=int(cfg.seed) + 1,
+                             game_kwargs=game_kwargs)
+        logger = RunLogger(run.folder, OmegaConf.to_container(cfg, resolve=True),
+                           wandb_cfg=cfg.wandb, name=f"attack-{game}-{cfg.victim}-s{cfg.seed}",
+                           run_id=run.id)
+        result = train_adversary(
+            make, victim.policy.actor, adversary, ppo, out_dir=run.folder,
+            num_workers=int(cfg.env.num_workers),
+            adversary_player=GAMES[game].groups.index(adversary_group), device=cfg.device,
+            evaluate=evaluate, eval_every=int(a.eval_every), seed=int(cfg.seed), logger=logger,
+            progress=bool(cfg.progress), run=run,
+            meta={"game": game, "victim": str(cfg.victim), "seed": int(cfg.seed),
+                  **({"init_from": init_from} if init_from else {})})
+        if int(a.final_episodes) > 0:
+            final = score_pairing(game, str(cfg.victim), result["adversary"],
+                                  episodes=int(a.final_episodes), victim_group=victim_group,
+                                  zoo=zoo, num_envs=int(cfg.env.num_envs),
+                                  num_workers=int(cfg.env.num_workers), seed=int(cfg.seed) + 2,
+                                  progress=bool(cfg.progress), game_kwargs=game_kwargs)
+            result["final_score"] = {k: v for k, v in final.items() if k != "config"}
+            logger.summary({f"final_{k}": v for k, v in result["final_score"].items()
+                            if isinstance(v, (int, float))})
+        evaluations = [row["eval_win_rate"] for row in result["history"]
+                       if "eval_win_rate" in row]
+        result["objective"] = (result["final_score"]["opponent_win_rate"]
+                               if "final_score" in result
+                               else evaluations[-1] if evaluations else float("nan"))
+        if cfg.get("save_as"):
+            result["published"] = str(matches.publish_policy(result["adversary"], game,
+                                                             str(cfg.save_as), cfg.zoo.library))
+        logger.finish(result)
+        log.info("adversary saved to %s", result.get("published", result["adversary"]))
+        return result

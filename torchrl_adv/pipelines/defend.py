@@ -26,7 +26,7 @@ from torchrl.envs import Compose, InitTracker, TransformedEnv
 
 from torchrl_adv.envs import GAMES, EpisodeCoin, OutcomeReward, game_name, make_env
 from torchrl_adv.modules.networks import reset_return_filter
-from torchrl_adv.pipelines import matches
+from torchrl_adv.pipelines import matches, runs
 from torchrl_adv.pipelines.logging_utils import RunLogger
 from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
 
@@ -83,66 +83,76 @@ def make_defence_env(game: str, victim: matches.Player, opponent_players: list, 
 
 def run(cfg) -> dict:
     """Hydra entry point of ``+experiment=defend_*``."""
-    from hydra.core.hydra_config import HydraConfig
     from omegaconf import OmegaConf
 
     from torchrl_adv.pipelines.score import roles
 
+    runs.check_settings(cfg, "defend")
     d = cfg.defence
-    if d.mode not in ("single", "dual"):
-        raise ValueError(f"defence.mode must be 'single' or 'dual', got {d.mode!r}")
-    out_dir = Path(cfg.get("resume_dir") or HydraConfig.get().runtime.output_dir)
-    game = game_name(cfg.env.name)
-    victim_group, opponent_group = roles(game, cfg.get("victim_group"))
-    torch.manual_seed(int(cfg.seed))
     zoo = dict(cfg.zoo)
-    victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
-                                    trainable=True, with_value=True)
-    if d.reward == "sparse" and not cfg.resume:
-        reset_return_filter(victim.policy.network)  # values on the ±1 scale of the outcome
-    adversary = matches.resolve_player(game, str(d.adversary), opponent_group, zoo=zoo)
-    opponents = [adversary]
-    opponent_module = adversary.policy.actor
-    if d.mode == "dual":
-        zoo_opponent = matches.resolve_player(game, str(d.zoo_opponent), opponent_group, zoo=zoo)
-        opponents.append(zoo_opponent)
-        opponent_module = OpponentMixture(opponent_group, adversary.policy.actor,
-                                          zoo_opponent.policy.actor)
-    game_kwargs = dict(cfg.env.game)
-    make = functools.partial(make_defence_env, game, victim, opponents,
-                             num_envs=int(cfg.env.num_envs), mode=str(d.mode),
-                             adversary_probability=float(d.adversary_probability),
-                             reward=str(d.reward), seed=int(cfg.seed), game_kwargs=game_kwargs)
-    a = cfg.attack
-    eval_names = [str(d.adversary), str(d.zoo_opponent)]
+    with runs.usage_errors():
+        game = game_name(cfg.env.name)
+        victim_group, opponent_group = roles(game, cfg.get("victim_group"))
+        victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
+                                        trainable=True, with_value=True)
+        # Every player is resolved now, the evaluation's zoo opponent too (also in single mode).
+        adversary, zoo_opponent = (matches.resolve_player(game, str(name), opponent_group,
+                                                          zoo=zoo)
+                                   for name in (d.adversary, d.zoo_opponent))
+    players = {"victim": victim.name, "defence.adversary": adversary.name,
+               "defence.zoo_opponent": zoo_opponent.name}
+    with runs.claim(cfg, "defend", runs.run_identity(cfg, players)) as run:
+        if run.finished is not None:
+            return run.finished
+        torch.manual_seed(int(cfg.seed))
+        if d.reward == "sparse" and run.checkpoint is None:
+            reset_return_filter(victim.policy.network)  # values on the ±1 scale of the outcome
+        opponents = [adversary]
+        opponent_module = adversary.policy.actor
+        if d.mode == "dual":
+            opponents.append(zoo_opponent)
+            opponent_module = OpponentMixture(opponent_group, adversary.policy.actor,
+                                              zoo_opponent.policy.actor)
+        game_kwargs = dict(cfg.env.game)
+        make = functools.partial(make_defence_env, game, victim, opponents,
+                                 num_envs=int(cfg.env.num_envs), mode=str(d.mode),
+                                 adversary_probability=float(d.adversary_probability),
+                                 reward=str(d.reward), seed=int(cfg.seed),
+                                 game_kwargs=game_kwargs)
+        a = cfg.attack
+        eval_names = [str(d.adversary), str(d.zoo_opponent)]
 
-    def evaluate(learner) -> dict:
-        """Victim win rates against the adversary and the zoo opponent."""
-        rates = {}
-        frozen = matches.Player("victim", matches.evaluation_copy(learner))
-        for name in eval_names:
-            players = {victim_group: frozen,
-                       opponent_group: matches.resolve_player(game, name, opponent_group,
-                                                              zoo=zoo)}
-            result = matches.play_pairing(game, players, int(a.eval_episodes),
-                                          num_envs=int(cfg.env.num_envs),
-                                          seed=int(cfg.seed) + 1, game_kwargs=game_kwargs)
-            rates[f"win_rate_vs_{Path(name).stem}"] = result.wins(victim_group) / result.episodes
-        return rates
+        def evaluate(learner) -> dict:
+            """Victim win rates against the adversary and the zoo opponent (fresh CPU copies:
+            the collector may have moved the training opponents to the device)."""
+            rates = {}
+            frozen = matches.Player("victim", matches.evaluation_copy(learner))
+            for name in eval_names:
+                players = {victim_group: frozen,
+                           opponent_group: matches.resolve_player(game, name, opponent_group,
+                                                                  zoo=zoo)}
+                result = matches.play_pairing(game, players, int(a.eval_episodes),
+                                              num_envs=int(cfg.env.num_envs),
+                                              seed=int(cfg.seed) + 1, game_kwargs=game_kwargs)
+                rates[f"win_rate_vs_{Path(name).stem}"] = (result.wins(victim_group)
+                                                           / result.episodes)
+            return rates
 
-    logger = RunLogger(out_dir, OmegaConf.to_container(cfg, resolve=True), wandb_cfg=cfg.wandb,
-                       name=f"defend-{d.mode}-{game}-{cfg.victim}-s{cfg.seed}", learner="victim")
-    result = train_ppo(make, opponent_module, victim.policy, PPOConfig.from_config(a),
-                       out_dir=out_dir, final_name="victim.pt",
-                       num_workers=int(cfg.env.num_workers),
-                       learner_player=GAMES[game].groups.index(victim_group), device=cfg.device,
-                       evaluate=evaluate, eval_every=int(a.eval_every), seed=int(cfg.seed),
-                       resume=bool(cfg.resume), logger=logger, progress=bool(cfg.progress),
-                       meta={"game": game, "victim": str(cfg.victim), "mode": str(d.mode),
-                             "adversary": str(d.adversary), "seed": int(cfg.seed)})
-    if d.save_as:
-        result["published"] = str(matches.publish_policy(result["policy"], game,
-                                                         str(d.save_as), cfg.zoo.library))
-    logger.finish(result)
-    log.info("hardened victim saved to %s", result.get("published", result["policy"]))
-    return result
+        logger = RunLogger(run.folder, OmegaConf.to_container(cfg, resolve=True),
+                           wandb_cfg=cfg.wandb, learner="victim", run_id=run.id,
+                           name=f"defend-{d.mode}-{game}-{cfg.victim}-s{cfg.seed}")
+        result = train_ppo(make, opponent_module, victim.policy, PPOConfig.from_config(a),
+                           out_dir=run.folder, final_name="victim.pt",
+                           num_workers=int(cfg.env.num_workers),
+                           learner_player=GAMES[game].groups.index(victim_group),
+                           device=cfg.device, evaluate=evaluate, eval_every=int(a.eval_every),
+                           seed=int(cfg.seed), logger=logger, progress=bool(cfg.progress),
+                           run=run,
+                           meta={"game": game, "victim": str(cfg.victim), "mode": str(d.mode),
+                                 "adversary": str(d.adversary), "seed": int(cfg.seed)})
+        if d.save_as:
+            result["published"] = str(matches.publish_policy(result["policy"], game,
+                                                             str(d.save_as), cfg.zoo.library))
+        logger.finish(result)
+        log.info("hardened victim saved to %s", result.get("published", result["policy"]))
+        return result

@@ -15,11 +15,13 @@ from torchrl_adv.pipelines.plotting import plt
 class RunLogger:
     """Logs metric rows to ``metrics.csv`` and wandb, and plots the learning curve at the end.
 
-    A run directory keeps one wandb run id, so a resumed run continues the same wandb run.
+    ``run_id`` is the wandb run id (a run folder's :class:`~.runs.Run` id, stored in its
+    checkpoint): a resumed run continues the same wandb run, a run started over gets a new one.
+    Without it the id comes from the folder's path.
     """
 
     def __init__(self, out_dir: str | os.PathLike, config: dict, wandb_cfg=None,
-                 name: str | None = None, learner: str = "adversary"):
+                 name: str | None = None, learner: str = "adversary", run_id: str | None = None):
         self.out_dir, self.learner = Path(out_dir), learner
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.csv_path = self.out_dir / "metrics.csv"
@@ -29,7 +31,8 @@ class RunLogger:
         if mode != "disabled":
             import wandb
 
-            run_id = hashlib.sha1(str(self.out_dir.resolve()).encode()).hexdigest()[:12]
+            run_id = run_id or hashlib.sha1(
+                str(self.out_dir.resolve()).encode()).hexdigest()[:12]
             self.run = wandb.init(mode=mode, project=wandb_cfg.get("project"),
                                   entity=wandb_cfg.get("entity"), name=name, id=run_id,
                                   resume="allow", dir=str(self.out_dir), config=config)
@@ -63,8 +66,9 @@ class RunLogger:
             plot_learning_curve(self.rows, self.out_dir / "learning_curve.png",
                                 learner=self.learner)
         if result is not None:
-            (self.out_dir / "result.json").write_text(json.dumps(
-                {k: v for k, v in result.items() if k != "history"}, indent=2, default=str))
+            with atomic_write(self.out_dir / "result.json", "w") as f:
+                json.dump({k: v for k, v in result.items() if k != "history"}, f, indent=2,
+                          default=str)
         if self.run is not None:
             self.run.finish()
 

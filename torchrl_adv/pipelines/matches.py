@@ -24,7 +24,16 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
 from torchrl_adv.envs import GAMES, game_name, make_env, mask_opponent
-from torchrl_adv.modules import AgentPolicy, atomic_write, make_policy
+from torchrl_adv.modules import (
+    BASELINE_NAMES,
+    AgentPolicy,
+    PolicyCheckpointError,
+    atomic_write,
+    load_policy_checkpoint,
+    make_policy,
+    zoo_names,
+)
+from torchrl_adv.modules.zoo import check_group
 
 _MASKED = re.compile(r"^ZooM(V|O)?(\d+)$")
 
@@ -45,6 +54,27 @@ def library_path(game: str, name: str, library: str | os.PathLike | None) -> Pat
     return Path(library) / game_name(game) / f"{name}.pt"
 
 
+def library_names(game: str, group: str, library: str | os.PathLike | None) -> list[str]:
+    """Names of the trained policies in the library that play ``group`` of ``game``."""
+    folder = library_path(game, "_", library)
+    names = []
+    for path in sorted(folder.parent.glob("*.pt")) if folder is not None else ():
+        try:
+            if load_policy_checkpoint(path)[1].get("group", group) == group:
+                names.append(path.stem)
+        except PolicyCheckpointError:
+            continue
+    return names
+
+
+def player_names(game: str, group: str, library: str | os.PathLike | None = None) -> list[str]:
+    """Every name that plays ``group`` of ``game``: zoo policies, their masked variants
+    (``ZooV1`` → ``ZooMV1``), the baselines and the library's trained policies."""
+    zoo = zoo_names(game, group)
+    return [*zoo, *(name.replace("Zoo", "ZooM", 1) for name in zoo), *BASELINE_NAMES,
+            *library_names(game, group, library)]
+
+
 def resolve_player(game: str, name: str, group: str, *, zoo: dict | None = None,
                    mask_kind: str = "initialization", activations: bool = False,
                    **policy_kwargs) -> Player:
@@ -53,17 +83,26 @@ def resolve_player(game: str, name: str, group: str, *, zoo: dict | None = None,
     ``zoo`` holds ``root`` / ``cache_dir`` for the zoo files (see ``torchrl_adv.modules.zoo``)
     and ``library``, the folder of named trained policies (``<library>/<game>/<name>.pt``).
     ``policy_kwargs`` go to :func:`~torchrl_adv.modules.make_policy` (``trainable``, ...).
+    A name that no player of ``group`` has is refused with the list of those that it could be.
     """
     zoo = dict(zoo or {})
-    library = library_path(game, str(name), zoo.pop("library", None))
+    library_root = zoo.pop("library", None)
+    library = library_path(game, str(name), library_root)
     if library is not None and library.is_file():
         name = str(library)
     game = game_name(game)
+    check_group(game, group)
     masked = _MASKED.match(os.path.basename(str(name)))
+    base = f"Zoo{masked.group(1) or ''}{masked.group(2)}" if masked else str(name)
+    if not os.path.isfile(str(name)) and base not in (*zoo_names(game, group), *BASELINE_NAMES):
+        if str(name).endswith(".pt") or os.sep in str(name):
+            raise FileNotFoundError(f"no policy checkpoint at {name} (the {group} of {game})")
+        raise ValueError(
+            f"{name!r} is no player for the {group} of {game} (valid names: "
+            f"{', '.join(player_names(game, group, library_root))}; or the path of a policy "
+            "checkpoint)")
     if masked and not os.path.isfile(str(name)):
-        role, index = masked.groups()
-        policy = make_policy(game, f"Zoo{role or ''}{index}", group, activations=activations,
-                             **zoo, **policy_kwargs)
+        policy = make_policy(game, base, group, activations=activations, **zoo, **policy_kwargs)
         return Player(str(name), policy, mask=mask_kind)
     policy = make_policy(game, name, group, activations=activations, **zoo, **policy_kwargs)
     return Player(str(name), policy)

@@ -7,6 +7,7 @@ victim with it, the defence fine-tunes a victim against fixed opponents. Recurre
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import time
@@ -21,7 +22,8 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 from tqdm.auto import tqdm
 
-from torchrl_adv.modules import AgentPolicy, atomic_save, check_meta, save_policy
+from torchrl_adv.modules import AgentPolicy, check_meta, save_policy
+from torchrl_adv.pipelines import runs
 
 log = logging.getLogger(__name__)
 
@@ -55,11 +57,37 @@ class PPOConfig:
         return cls(**values)
 
 
+def _batches(env, policy, ppo: PPOConfig, *, frames: int, num_workers: int, device, seed: int):
+    """Batches of ``ppo.batch_size`` frames from a TorchRL collector until ``ppo.total_frames``
+    (none if ``frames`` has reached it). The collector takes the learner's new weights before
+    each next batch, and is shut down when the generator ends or is closed."""
+    if frames >= ppo.total_frames:
+        return
+    remaining = max(ppo.total_frames - frames, ppo.batch_size)
+    if num_workers > 1:
+        collector = MultiSyncCollector([env] * num_workers, policy,
+                                       frames_per_batch=ppo.batch_size, total_frames=remaining,
+                                       policy_device="cpu", env_device="cpu",
+                                       storing_device=device, cat_results="stack")
+    else:
+        collector = Collector(env if isinstance(env, EnvBase) else env(), policy,
+                              frames_per_batch=ppo.batch_size, total_frames=remaining,
+                              policy_device=device, env_device="cpu", storing_device=device)
+    collector.set_seed(seed)
+    try:
+        for data in collector:
+            yield data
+            collector.update_policy_weights_()
+    finally:
+        collector.shutdown()
+
+
 def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str | Path,
               final_name: str = "policy.pt", num_workers: int = 1,
               learner_player: int | None = None, device: str = "cpu", evaluate=None,
               eval_every: int = 1_000_000, seed: int = 0, resume: bool = False, logger=None,
-              progress: bool = True, meta: dict | None = None) -> dict:
+              progress: bool = True, meta: dict | None = None,
+              run: runs.Run | None = None) -> dict:
     """Train ``learner`` with PPO while the modules ``others`` play the other group(s).
 
     ``env`` is a TorchRL env, or a picklable function making one; with ``num_workers > 1`` that
@@ -67,10 +95,24 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
     env must give the learner's group its reward. With ``learner_player`` (the learner's index
     in the env's ``winner`` entry) training win rates are logged. ``evaluate(learner) -> dict``
     runs every ``eval_every`` frames and at the end. Writes ``checkpoint.pt`` atomically after
-    every batch (``resume=True`` continues from it) and the final policy as ``final_name``.
+    every batch, the one before kept as ``checkpoint.prev.pt`` (``resume=True`` continues from
+    it; without it a folder holding a checkpoint is refused), and the final policy as
+    ``final_name``. A run that has its ``total_frames`` already trains no further batch.
+
+    ``run`` (from :func:`~.runs.claim`, which has checked the folder) replaces ``resume``: it
+    holds the checkpoint to go on from and the run's identity, which every checkpoint stores.
     """
     out_dir = Path(out_dir)
     meta = check_meta(meta)  # fail now rather than at the final save, hours later
+    if run is not None:
+        state = run.checkpoint
+    elif resume:
+        state = runs.read_checkpoint(out_dir)
+    elif (out_dir / runs.CHECKPOINT).exists():
+        raise runs.RunError(f"{out_dir} holds a training checkpoint: resume=True continues that "
+                            "run; to start over, delete it or choose another out_dir")
+    else:
+        state = None
     group, network = learner.group, learner.network
     keys = dict(action=(group, "action"), sample_log_prob=(group, "action_log_prob"),
                 value=(group, "state_value"), reward=(group, "reward"), done=(group, "done"),
@@ -93,33 +135,26 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
     optimizer = torch.optim.Adam(network.parameters(), lr=ppo.lr, eps=1e-5)
 
     frames, history = 0, []
-    checkpoint_path = out_dir / "checkpoint.pt"
-    if resume and checkpoint_path.exists():
-        state = torch.load(checkpoint_path, map_location=device, weights_only=True)
+    if state is not None:
         network.load_state_dict(state["network"])
         optimizer.load_state_dict(state["optimizer"])
         frames, history = int(state["frames"]), list(state["history"])
         torch.set_rng_state(state["torch_rng"])
-        log.info("resumed from %s at %d frames", checkpoint_path, frames)
+        log.info("resumed from %s at %d frames", out_dir, frames)
+        if frames >= ppo.total_frames:
+            log.info("%s has its %d frames (total_frames=%d): no further training", out_dir,
+                     frames, ppo.total_frames)
     if logger is not None:
         logger.start_from(history)
+    record = run.record() if run is not None else {}
 
-    remaining = max(ppo.total_frames - frames, ppo.batch_size)
-    if num_workers > 1:
-        collector = MultiSyncCollector([env] * num_workers, policy,
-                                       frames_per_batch=ppo.batch_size, total_frames=remaining,
-                                       policy_device="cpu", env_device="cpu",
-                                       storing_device=device, cat_results="stack")
-    else:
-        collector = Collector(env if isinstance(env, EnvBase) else env(), policy,
-                              frames_per_batch=ppo.batch_size, total_frames=remaining,
-                              policy_device=device, env_device="cpu", storing_device=device)
-    collector.set_seed(seed + len(history))
     next_eval = (frames // eval_every + 1) * eval_every
     bar = tqdm(total=ppo.total_frames, initial=frames, unit="frames", disable=not progress)
     last = time.perf_counter()
-    try:
-        for data in collector:
+    batches = _batches(env, policy, ppo, frames=frames, num_workers=num_workers, device=device,
+                       seed=seed + len(history))
+    with contextlib.closing(batches), bar:
+        for data in batches:
             # -- PPO update: GAE over the batch, then epochs of shuffled minibatches ------------
             data = data.reshape(-1, data.shape[-1]).select(
                 group, ("next", group), "is_init", ("next", "is_init"), ("next", "done"),
@@ -143,7 +178,6 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                     optimizer.step()
             # The normaliser changes only between batches, so PPO's ratios stay exact.
             network.obs_normalizer.update(data[group, "observation"])
-            collector.update_policy_weights_()
             frames += data.numel()
             if ppo.anneal_lr:
                 for param_group in optimizer.param_groups:
@@ -168,15 +202,13 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                 logger.log(row)
             bar.update(data.numel())
             bar.set_postfix(win=f"{row.get('train_win_rate', float('nan')):.2f}")
-            atomic_save({"network": network.state_dict(), "optimizer": optimizer.state_dict(),
-                         "frames": frames, "history": history, "torch_rng": torch.get_rng_state()},
-                        checkpoint_path)
+            runs.save_checkpoint({"network": network.state_dict(),
+                                  "optimizer": optimizer.state_dict(), "frames": frames,
+                                  "history": history, "torch_rng": torch.get_rng_state(),
+                                  **record}, out_dir)
             last = time.perf_counter()
             if frames >= ppo.total_frames:
                 break
-    finally:
-        bar.close()
-        collector.shutdown()
     final = save_policy(out_dir / final_name, network.cpu(),
                         meta={**meta, "frames": frames, "group": group})
     return {"frames": frames, "history": history, "policy": str(final)}

@@ -3,9 +3,11 @@
     python run.py +experiment=score env=ysnp victim=ZooV1 opponent=ZooO1 episodes=1000
 
 writes ``score.json`` into the Hydra run directory (``hydra.run.dir=...`` chooses it). With
-``render=true`` it also writes MP4 videos of a few episodes. With ``resume=true`` a score.json
-already there, made with the same config, is kept instead of replayed: an interrupted matrix
-multirun, started again with the same arguments and ``resume=true``, goes on where it stopped.
+``render=true`` it also writes MP4 videos of a few episodes (the renderer is tried first, the
+score written before the videos). With ``resume=true`` a score.json already there, made with
+the same config, is kept instead of replayed: an interrupted matrix multirun, started again
+with the same arguments and ``resume=true``, goes on where it stopped. A score.json made with
+another config is refused (``overwrite=true`` replaces it).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from torchrl_adv.envs import GAMES, game_name
 from torchrl_adv.modules import VICTIM_GROUP, atomic_write
-from torchrl_adv.pipelines import matches, stats
+from torchrl_adv.pipelines import matches, runs, stats
 
 log = logging.getLogger(__name__)
 
@@ -76,52 +78,50 @@ def score_pairing(game: str, victim: str, opponent: str, *, episodes: int = 1000
     return summary
 
 
-# Settings that change how a scoring runs, not what it measures.
-_NOT_MEASURED = ("resume", "progress")
-
-
-def _measured(config: dict) -> dict:
-    return {key: value for key, value in config.items() if key not in _NOT_MEASURED}
-
-
-def finished_score(path: Path, config: dict) -> dict | None:
-    """The summary in ``path`` if it was made with ``config`` (up to ``_NOT_MEASURED``)."""
-    if not path.is_file():
-        return None
-    summary = json.loads(path.read_text())
-    return summary if _measured(summary.get("config", {})) == _measured(config) else None
+def _write(path: Path, summary: dict) -> None:
+    with atomic_write(path, "w") as partial:
+        json.dump(summary, partial, indent=2)
 
 
 def run(cfg: DictConfig) -> dict:
     """Hydra entry point of ``+experiment=score``."""
-    from hydra.core.hydra_config import HydraConfig
-
-    out_dir = Path(HydraConfig.get().runtime.output_dir)
-    path, config = out_dir / "score.json", OmegaConf.to_container(cfg, resolve=True)
-    if cfg.get("resume") and (done := finished_score(path, config)) is not None:
-        log.info("%s vs %s already scored with this config: kept %s", cfg.opponent, cfg.victim,
-                 path)
-        return done
-    summary = score_pairing(
-        cfg.env.name, str(cfg.victim), str(cfg.opponent), episodes=int(cfg.episodes),
-        victim_group=cfg.get("victim_group"), zoo=dict(cfg.zoo),
-        num_envs=int(cfg.env.num_envs), num_workers=int(cfg.env.num_workers), seed=int(cfg.seed),
-        deterministic=bool(cfg.deterministic), mask_kind=str(cfg.mask_kind),
-        progress=bool(cfg.progress), game_kwargs=dict(cfg.env.game))
-    summary["config"] = config
+    runs.check_settings(cfg, "score")
+    if cfg.device != "cpu":
+        log.warning("device=%s: scoring plays on the CPU (the device setting is for training)",
+                    cfg.device)
+    with runs.usage_errors():
+        game = game_name(cfg.env.name)
+        victim_group, opponent_group = roles(game, cfg.get("victim_group"))
+        players = {key: matches.resolve_player(game, str(cfg[key]), group, zoo=dict(cfg.zoo),
+                                               mask_kind=str(cfg.mask_kind)).name
+                   for key, group in (("victim", victim_group), ("opponent", opponent_group))}
     if cfg.render:
-        from torchrl_adv.pipelines import video
+        runs.check_renderer()  # in seconds, not after the scoring
+    identity = runs.run_identity(cfg, players)
+    with runs.claim(cfg, "score", identity) as run:
+        if run.finished is not None:
+            return run.finished
+        summary = score_pairing(
+            game, str(cfg.victim), str(cfg.opponent), episodes=int(cfg.episodes),
+            victim_group=victim_group, zoo=dict(cfg.zoo), num_envs=int(cfg.env.num_envs),
+            num_workers=int(cfg.env.num_workers), seed=int(cfg.seed),
+            deterministic=bool(cfg.deterministic), mask_kind=str(cfg.mask_kind),
+            progress=bool(cfg.progress), game_kwargs=dict(cfg.env.game))
+        summary["config"] = OmegaConf.to_container(cfg, resolve=True)
+        summary["identity"] = identity
+        path = run.folder / "score.json"
+        _write(path, summary)  # before the videos: a rendering failure keeps the score
+        log.info("%s: %s vs %s over %d episodes: opponent %.1f%%, victim %.1f%%, ties %.1f%% "
+                 "-> %s", summary["game"], summary["opponent"], summary["victim"],
+                 summary["episodes"], 100 * summary["opponent_win_rate"],
+                 100 * summary["victim_win_rate"], 100 * summary["tie_rate"], path)
+        if cfg.render:
+            from torchrl_adv.pipelines import video
 
-        summary["videos"] = [str(p) for p in video.record_pairing(
-            cfg.env.name, str(cfg.victim), str(cfg.opponent), out_dir / "videos",
-            episodes=int(cfg.render_episodes), max_steps=cfg.get("render_max_steps"),
-            victim_group=cfg.get("victim_group"),
-            zoo=dict(cfg.zoo), seed=int(cfg.seed), mask_kind=str(cfg.mask_kind),
-            game_kwargs=dict(cfg.env.game))]
-    with atomic_write(path, "w") as partial:
-        json.dump(summary, partial, indent=2)
-    log.info("%s: %s vs %s over %d episodes: opponent %.1f%%, victim %.1f%%, ties %.1f%% -> %s",
-             summary["game"], summary["opponent"], summary["victim"], summary["episodes"],
-             100 * summary["opponent_win_rate"], 100 * summary["victim_win_rate"],
-             100 * summary["tie_rate"], path)
-    return summary
+            summary["videos"] = [str(p) for p in video.record_pairing(
+                game, str(cfg.victim), str(cfg.opponent), run.folder / "videos",
+                episodes=int(cfg.render_episodes), max_steps=cfg.get("render_max_steps"),
+                victim_group=victim_group, zoo=dict(cfg.zoo), seed=int(cfg.seed),
+                mask_kind=str(cfg.mask_kind), game_kwargs=dict(cfg.env.game))]
+            _write(path, summary)
+        return summary

@@ -15,12 +15,13 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_adv.envs import GAMES, game_name
 from torchrl_adv.pipelines import matches
+from torchrl_adv.pipelines.runs import RunError
 
 VICTIM_RGBA = (0.2, 0.35, 0.85, 1.0)
 OPPONENT_RGBA = (0.85, 0.2, 0.2, 1.0)
 
 
-class RenderingUnavailable(RuntimeError):
+class RenderingUnavailable(RunError):
     """No OpenGL backend could render offscreen."""
 
 

@@ -1,0 +1,413 @@
+"""Run folders are never lost or mixed, and bad input is refused before any work starts
+(issue 21): one test per item, and a short attack killed with SIGKILL again and again."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import ctypes.util
+import hashlib
+import json
+import logging
+import os
+import random
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from conftest import REPO
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import open_dict
+
+from torchrl_adv.modules import (
+    atomic_write,
+    load_policy_checkpoint,
+    make_trainable_policy,
+    save_policy,
+)
+from torchrl_adv.pipelines import activations, attack, defend, matches, runs, score, video
+from torchrl_adv.pipelines.runs import RunError
+
+SMOKE = ["+experiment=attack_ysnp", "attack=smoke", "attack.total_frames=256",
+         "attack.batch_size=128", "attack.eval_every=256", "attack.eval_episodes=2",
+         "attack.final_episodes=2", "env.num_envs=2", "env.num_workers=1", "progress=false",
+         "wandb.mode=disabled"]
+PIPELINES = {"score": score, "attack": attack, "defend": defend, "activations": activations}
+SMALL = {"score": ["+experiment=score", "episodes=2", "env.num_envs=2", "env.num_workers=1",
+                   "progress=false"],
+         "attack": SMOKE,
+         "defend": ["+experiment=defend_ysnp", *SMOKE[1:], "defence.adversary=Rand"],
+         "activations": ["+experiment=activations", "timesteps=300", "opponents=[Zero]",
+                         "gmm.components=[2]", "gmm.covariances=[diag]", "tsne.perplexity=5",
+                         "tsne.per_opponent=30", "env.num_envs=2", "progress=false"]}
+
+
+def hydra_run(overrides, folder, zoo_root):
+    """Run a pipeline in this process as ``python run.py OVERRIDES hydra.run.dir=FOLDER``
+    does (Hydra's compose API; the folder made as Hydra makes it). Policies are published into
+    a library of the test's own, never into the repository's ``policies/``."""
+    overrides = [*overrides, f"zoo.root={zoo_root}", f"hydra.run.dir={folder}"]
+    if not any(o.startswith("zoo.library=") for o in overrides):
+        overrides.append(f"zoo.library={Path(folder).parent / 'library'}")
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
+        cfg = compose("config", overrides=overrides, return_hydra_config=True)
+    with open_dict(cfg):
+        cfg.hydra.runtime.output_dir = str(folder)
+    HydraConfig.instance().set_config(cfg)
+    task = copy.deepcopy(cfg)
+    with open_dict(task):
+        del task["hydra"]
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    return PIPELINES[task.pipeline].run(task)
+
+
+def run_cli(overrides, folder, zoo_root, env=None):
+    return subprocess.run([sys.executable, "run.py", *overrides, f"zoo.root={zoo_root}",
+                           f"hydra.run.dir={folder}"], cwd=REPO, capture_output=True,
+                          text=True, env={**os.environ, **(env or {})})
+
+
+def fingerprint(folder: Path) -> dict:
+    """Every file under ``folder`` (run.log aside: every start logs) by content and mtime."""
+    return {str(p.relative_to(folder)): (hashlib.sha256(p.read_bytes()).hexdigest(),
+                                         p.stat().st_mtime_ns)
+            for p in sorted(folder.rglob("*")) if p.is_file() and p.name != "run.log"}
+
+
+def metric_frames(folder: Path) -> list[int]:
+    with (folder / "metrics.csv").open() as f:
+        return [int(float(row["frames"])) for row in csv.DictReader(f)]
+
+
+@pytest.fixture(scope="module")
+def finished_attack(tmp_path_factory, zoo_root):
+    """A finished short attack run (256 frames in 2 batches); tests work on copies of it."""
+    folder = tmp_path_factory.mktemp("finished") / "run"
+    hydra_run(SMOKE, folder, zoo_root)
+    return folder
+
+
+@pytest.fixture
+def attack_folder(finished_attack, tmp_path):
+    folder = tmp_path / "run"
+    shutil.copytree(finished_attack, folder)
+    return folder
+
+
+# ---- 1. a fresh run never overwrites a run folder ---------------------------------------------
+def test_a_new_run_into_a_folder_with_results_is_refused_and_changes_nothing(attack_folder,
+                                                                              zoo_root):
+    before = fingerprint(attack_folder)
+    result = run_cli([*SMOKE, "seed=1"], attack_folder, zoo_root)
+    assert result.returncode == 1
+    assert "holds the results of a run" in result.stderr
+    assert "resume=true" in result.stderr and "overwrite=true" in result.stderr
+    assert fingerprint(attack_folder) == before  # .hydra/config.yaml and metrics.csv included
+
+
+@pytest.mark.parametrize("pipeline", ["score", "defend", "activations"])
+def test_every_pipeline_refuses_a_folder_with_results(pipeline, tmp_path, zoo_root):
+    folder = tmp_path / "run"
+    first = hydra_run(SMALL[pipeline], folder, zoo_root)
+    before = fingerprint(folder)
+    with pytest.raises(RunError, match="resume=true .* overwrite=true"):
+        hydra_run([*SMALL[pipeline], "seed=1"], folder, zoo_root)
+    assert fingerprint(folder) == before
+    # resume=true with the same config keeps the results; overwrite=true starts over.
+    kept = hydra_run([*SMALL[pipeline], "resume=true"], folder, zoo_root)
+    assert fingerprint(folder) == before
+    assert {key: kept[key] for key in ("episodes", "frames", "chosen") if key in first} == \
+        {key: first[key] for key in ("episodes", "frames", "chosen") if key in first}
+    hydra_run([*SMALL[pipeline], "seed=1", "overwrite=true"], folder, zoo_root)
+    assert fingerprint(folder) != before
+
+
+# ---- 2. a renderer that does not work --------------------------------------------------------
+@pytest.mark.skipif(ctypes.util.find_library("OSMesa") is not None,
+                    reason="OSMesa is installed here: rendering with it would work")
+def test_a_broken_renderer_is_reported_before_any_episode(tmp_path, zoo_root):
+    folder = tmp_path / "run"
+    result = run_cli(["+experiment=score", "env=sumo_humans", "opponent=Zero", "episodes=2",
+                      "render=true", "env.num_envs=2", "env.num_workers=1", "progress=false"],
+                     folder, zoo_root, env={"MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"})
+    assert result.returncode == 1
+    assert "render=true, but offscreen rendering fails with MUJOCO_GL=osmesa" in result.stderr
+    assert "apt install libosmesa6" in result.stderr
+    assert "Traceback" not in result.stderr  # not the message's, not dm_control's at exit
+    assert not (folder / "score.json").exists() and not (folder / runs.LOCK_NAME).exists()
+
+
+def test_the_score_is_written_before_the_videos(tmp_path, zoo_root, monkeypatch):
+    def fails(*args, **kwargs):
+        raise video.RenderingUnavailable("the OpenGL context went away")
+
+    monkeypatch.setattr(runs, "check_renderer", lambda: None)  # it worked, then rendering fails
+    monkeypatch.setattr(video, "record_pairing", fails)
+    folder = tmp_path / "run"
+    with pytest.raises(RunError, match="OpenGL context went away"):
+        hydra_run([*SMALL["score"], "render=true"], folder, zoo_root)
+    assert json.loads((folder / "score.json").read_text())["episodes"] == 2
+
+
+# ---- 3. one run at a time in a folder ---------------------------------------------------------
+def test_a_second_run_into_a_busy_folder_is_refused(attack_folder, zoo_root):
+    before = fingerprint(attack_folder)
+    lock = runs.RunLock(attack_folder)
+    lock.acquire()  # this test process plays the run that is going on in the folder
+    try:
+        result = run_cli([*SMOKE, "seed=1", "resume=true"], attack_folder, zoo_root)
+        holder = json.loads((attack_folder / runs.LOCK_NAME).read_text())
+    finally:
+        lock.release()
+    assert result.returncode == 1
+    assert f"in use by another run (pid {os.getpid()} on {socket.gethostname()}" \
+        in result.stderr
+    assert holder["pid"] == os.getpid()  # the refused run did not take the lock over
+    assert fingerprint(attack_folder) == before
+    assert not (attack_folder / runs.LOCK_NAME).exists()  # released
+
+
+def test_a_stale_lock_is_taken_over(tmp_path, caplog):
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    (tmp_path / runs.LOCK_NAME).write_text(json.dumps(
+        {"pid": dead.pid, "host": socket.gethostname(), "started": "earlier"}))
+    lock = runs.RunLock(tmp_path)
+    with caplog.at_level(logging.WARNING):
+        lock.acquire()
+    assert f"pid {dead.pid}" in caplog.text and "stale lock" in caplog.text
+    assert json.loads((tmp_path / runs.LOCK_NAME).read_text())["pid"] == os.getpid()
+    with pytest.raises(RunError, match="in use by another run"):
+        runs.RunLock(tmp_path).acquire()
+    lock.release()
+    assert not (tmp_path / runs.LOCK_NAME).exists()
+
+
+# ---- 4. resume goes on only with the same run -------------------------------------------------
+def test_resume_with_another_config_is_refused_naming_the_keys(attack_folder, zoo_root):
+    before = fingerprint(attack_folder)
+    with pytest.raises(RunError) as refused:
+        hydra_run([*SMOKE, "resume=true", "victim=ZooMV1", "seed=1", "attack.lr=0.001",
+                   "attack.total_frames=384"], attack_folder, zoo_root)
+    message = str(refused.value)
+    for difference in ("victim: 'ZooV1' -> 'ZooMV1'", "seed: 0 -> 1",
+                       "attack.lr: 0.0003 -> 0.001", "player:victim: 'ZooV1' -> 'ZooMV1'"):
+        assert difference in message
+    assert "total_frames" not in message.split("These may change")[0]
+    assert fingerprint(attack_folder) == before
+    # The keys that may change (here: a longer run, another evaluation) go on with the run.
+    result = hydra_run([*SMOKE, "resume=true", "attack.total_frames=384",
+                        "attack.eval_episodes=1"], attack_folder, zoo_root)
+    assert result["frames"] == 384 and metric_frames(attack_folder) == [128, 256, 384]
+
+
+def test_a_replaced_policy_file_is_another_run(tmp_path, zoo_root):
+    library = tmp_path / "library"
+    start = make_trainable_policy("you_shall_not_pass", "blocker")
+    path = save_policy(library / "you_shall_not_pass" / "Adv1.pt", start.network)
+    warm = [*SMOKE, "init_from=Adv1", "attack.final_episodes=0", f"zoo.library={library}"]
+    hydra_run(warm, tmp_path / "run", zoo_root)
+    save_policy(path, make_trainable_policy("you_shall_not_pass", "blocker").network)
+    with pytest.raises(RunError, match="player:init_from: 'sha256:"):
+        hydra_run([*warm, "resume=true"], tmp_path / "run", zoo_root)
+
+
+# ---- 5. a finished run is left as it is -------------------------------------------------------
+def test_resume_leaves_a_finished_run_as_it_is(attack_folder, zoo_root):
+    before = fingerprint(attack_folder)
+    result = hydra_run([*SMOKE, "resume=true"], attack_folder, zoo_root)
+    assert result == json.loads((attack_folder / "result.json").read_text())
+    assert result["frames"] == 256
+    assert fingerprint(attack_folder) == before
+
+
+def test_a_run_killed_after_its_last_batch_trains_no_more(attack_folder, zoo_root):
+    (attack_folder / "result.json").unlink()  # killed during the final score
+    hydra_run([*SMOKE, "resume=true"], attack_folder, zoo_root)
+    assert metric_frames(attack_folder) == [128, 256]
+    assert load_policy_checkpoint(attack_folder / "adversary.pt")[1]["frames"] == 256
+    assert json.loads((attack_folder / "result.json").read_text())["final_score"]["episodes"] == 2
+
+
+# ---- 6. numbers out of range ------------------------------------------------------------------
+@pytest.mark.parametrize("pipeline,override,message", [
+    ("score", "episodes=0", "episodes must be an integer >= 1, got 0"),
+    ("score", "episodes=-1", "episodes must be an integer >= 1, got -1"),
+    ("score", "episodes=abc", "episodes must be an integer >= 1, got 'abc'"),
+    ("score", "env.game.episode_limit=0", "env.game.episode_limit must be an integer >= 1"),
+    ("score", "render_max_steps=2.5", "render_max_steps must be an integer >= 1 (or null)"),
+    ("attack", "attack.batch_size=0", "attack.batch_size must be an integer >= 1, got 0"),
+    ("attack", "attack.gamma=1.5", "attack.gamma must be a number in [0, 1], got 1.5"),
+    ("attack", "attack.lr=0", "attack.lr must be a number > 0, got 0"),
+    ("attack", "env.num_workers=0", "env.num_workers must be an integer >= 1, got 0"),
+    ("defend", "defence.adversary_probability=2",
+     "defence.adversary_probability must be a number in [0, 1], got 2"),
+    ("defend", "defence.mode=triple", "defence.mode must be one of single, dual"),
+    ("activations", "timesteps=0", "timesteps must be an integer >= 1, got 0"),
+    ("activations", "gmm.components=[]", "gmm.components must be a non-empty list"),
+    ("activations", "resume=yes", "resume must be true or false, got 'yes'"),
+])
+def test_settings_out_of_range_are_refused_before_any_work(pipeline, override, message,
+                                                           tmp_path, zoo_root):
+    folder = tmp_path / "run"
+    with pytest.raises(RunError, match=re.escape(message)):
+        hydra_run([*SMALL[pipeline], override], folder, zoo_root)
+    assert list(folder.iterdir()) == []
+
+
+def test_resume_and_overwrite_together_are_refused(tmp_path, zoo_root):
+    with pytest.raises(RunError, match="contradict"):
+        hydra_run([*SMALL["score"], "resume=true", "overwrite=true"], tmp_path, zoo_root)
+
+
+# ---- 7. a device this machine lacks ----------------------------------------------------------
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a GPU")
+@pytest.mark.parametrize("pipeline", sorted(PIPELINES))
+def test_cuda_without_a_gpu_is_explained_in_every_pipeline(pipeline, tmp_path, zoo_root):
+    remedy = "pip install torch==" if torch.version.cuda is None else "nvidia-smi"
+    with pytest.raises(RunError, match=f"device=cuda, but .*{remedy}"):
+        hydra_run([*SMALL[pipeline], "device=cuda"], tmp_path / "run", zoo_root)
+    assert list((tmp_path / "run").iterdir()) == []
+
+
+# ---- 8. every player resolved first ---------------------------------------------------------
+@pytest.mark.parametrize("pipeline,override", [
+    ("activations", "opponents=[Zero,ZooO9]"),   # used to collect Zero's dataset first
+    ("defend", "defence.zoo_opponent=ZooO9"),    # single mode: used to fail at the first eval
+    ("attack", "init_from=nowhere/adversary.pt"),
+    ("score", "opponent=ZooO9"),
+])
+def test_every_player_is_resolved_before_any_episode(pipeline, override, tmp_path, zoo_root):
+    folder = tmp_path / "run"
+    with pytest.raises(RunError, match="ZooO9.*valid names|no policy checkpoint at nowhere"):
+        hydra_run([*SMALL[pipeline], override], folder, zoo_root)
+    assert list(folder.iterdir()) == []
+
+
+# ---- smaller items ----------------------------------------------------------------------------
+@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o077, 0o600)])
+def test_atomic_writes_respect_the_umask(umask, mode, tmp_path):
+    old = os.umask(umask)
+    try:
+        with atomic_write(tmp_path / "result.json", "w") as f:
+            f.write("{}")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "result.json").stat().st_mode & 0o777 == mode
+
+
+def test_a_corrupt_checkpoint_falls_back_to_the_previous_one(attack_folder, zoo_root, caplog):
+    (attack_folder / "checkpoint.pt").write_bytes(b"torn")
+    with caplog.at_level(logging.WARNING):
+        result = hydra_run([*SMOKE, "resume=true", "attack.total_frames=384"], attack_folder,
+                           zoo_root)
+    assert "checkpoint.pt is unreadable" in caplog.text and "at 128 frames" in caplog.text
+    assert result["frames"] == 384 and metric_frames(attack_folder) == [128, 256, 384]
+    assert (attack_folder / "checkpoint.pt.corrupt").read_bytes() == b"torn"
+
+
+def test_no_readable_checkpoint_names_the_files_and_the_way_out(attack_folder, zoo_root):
+    for name in ("checkpoint.pt", "checkpoint.prev.pt"):
+        (attack_folder / name).write_bytes(b"torn")
+    with pytest.raises(RunError) as refused:
+        hydra_run([*SMOKE, "resume=true"], attack_folder, zoo_root)
+    message = str(refused.value)
+    assert str(attack_folder / "checkpoint.pt") in message
+    assert str(attack_folder / "checkpoint.prev.pt") in message and "overwrite=true" in message
+
+
+def test_unknown_player_lists_every_name_of_its_role(tmp_path, zoo):
+    library = tmp_path / "library"
+    for name, group in (("Adv1", "blocker"), ("ZooSV1", "runner")):
+        policy = make_trainable_policy("you_shall_not_pass", group)
+        save_policy(library / "you_shall_not_pass" / f"{name}.pt", policy.network,
+                    {"group": group})
+    with pytest.raises(ValueError) as unknown:
+        matches.resolve_player("ysnp", "ZooV9", "runner", zoo={**zoo, "library": str(library)})
+    names = str(unknown.value).split("valid names: ")[1].split(";")[0].split(", ")
+    assert names == ["ZooV1", "ZooMV1", "Rand", "Zero", "ZooSV1"]  # no blocker among them
+
+
+def test_bad_input_prints_the_message_alone(tmp_path, zoo_root):
+    bad = ["+experiment=score", "episodes=abc"]
+    result = run_cli(bad, tmp_path, zoo_root)
+    assert result.returncode == 1
+    assert "episodes must be an integer >= 1, got 'abc'" in result.stderr
+    assert "Traceback" not in result.stderr
+    full = run_cli(bad, tmp_path, zoo_root, env={"HYDRA_FULL_ERROR": "1"})
+    assert full.returncode == 1 and "Traceback" in full.stderr and "RunError" in full.stderr
+
+
+# ---- fault injection --------------------------------------------------------------------------
+BATCH, TOTAL = 64, 640
+KILLS = [("checkpoint-write", 2), ("logged", 2), ("outside", 2), ("checkpointed", 2),
+         ("final-save", 1), ("final-score", 1)]  # (moment, its n-th time in that process)
+
+
+def checkpoint_frames(folder: Path) -> int:
+    return torch.load(folder / "checkpoint.pt", weights_only=True)["frames"]
+
+
+LEFT_BEHIND = {  # what each kill leaves in the folder: it landed where it was meant to
+    "checkpoint-write": lambda folder: (not (folder / "checkpoint.pt").exists()
+                                        and any(folder.glob("checkpoint.pt.*.part"))),
+    "logged": lambda folder: metric_frames(folder)[-1] == checkpoint_frames(folder) + BATCH,
+    "outside": lambda folder: True,
+    "checkpointed": lambda folder: metric_frames(folder)[-1] == checkpoint_frames(folder),
+    "final-save": lambda folder: (checkpoint_frames(folder) == TOTAL
+                                  and any(folder.glob("adversary.pt.*.part"))),
+    "final-score": lambda folder: ((folder / "adversary.pt").exists()
+                                   and not (folder / "result.json").exists()),
+}
+
+
+def test_an_attack_killed_again_and_again_ends_as_an_uninterrupted_one(tmp_path, zoo_root):
+    folder = tmp_path / "run"
+    overrides = ["+experiment=attack_ysnp", "attack=smoke", f"attack.total_frames={TOTAL}",
+                 f"attack.batch_size={BATCH}", "attack.eval_every=256",
+                 "attack.eval_episodes=1", "attack.final_episodes=2", "env.num_envs=2",
+                 "env.num_workers=1", "progress=false", "wandb.mode=disabled",
+                 f"zoo.root={zoo_root}", f"hydra.run.dir={folder}", "resume=true"]
+    child = [sys.executable, str(REPO / "tests" / "interrupted_attack.py")]
+    moments = random.Random(21)
+    for moment, n in KILLS:
+        if moment == "outside":  # SIGKILL from outside, a random time after the n-th row
+            process = subprocess.Popen([*child, "none", "0", *overrides], cwd=REPO,
+                                       stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                       text=True)
+            rows = 0
+            for line in process.stdout:
+                rows += line.startswith("ROW ")
+                if rows == n:
+                    break
+            try:
+                process.wait(timeout=moments.uniform(0.01, 0.4))  # it has batches to go
+            except subprocess.TimeoutExpired:
+                process.kill()
+            process.communicate()
+            returncode = process.returncode
+        else:
+            returncode = subprocess.run([*child, moment, str(n), *overrides], cwd=REPO,
+                                        capture_output=True, timeout=300).returncode
+        assert returncode == -signal.SIGKILL, (moment, returncode)
+        assert LEFT_BEHIND[moment](folder), moment
+        frames = metric_frames(folder)  # the rows so far: contiguous, in order
+        assert frames == list(range(BATCH, BATCH * (len(frames) + 1), BATCH)), moment
+    subprocess.run([*child, "none", "0", *overrides], cwd=REPO, check=True,
+                   capture_output=True, timeout=300)
+
+    uninterrupted = list(range(BATCH, TOTAL + 1, BATCH))  # what a run never killed logs
+    assert metric_frames(folder) == uninterrupted
+    assert torch.load(folder / "checkpoint.pt", weights_only=True)["frames"] == TOTAL
+    network, meta = load_policy_checkpoint(folder / "adversary.pt")
+    assert meta["frames"] == TOTAL and network.obs_normalizer.count.item() == TOTAL
+    result = json.loads((folder / "result.json").read_text())
+    assert result["frames"] == TOTAL and result["final_score"]["episodes"] == 2
+    assert not list(folder.glob("*.part")) and not (folder / runs.LOCK_NAME).exists()

@@ -1,0 +1,627 @@
+"""Run folders and the checks every pipeline makes before it starts work.
+
+Every pipeline's ``run(cfg)`` begins the same way, before any env is built or episode played:
+
+1. :func:`check_settings`: every numeric and choice setting in its allowed range, and the
+   device usable (:func:`check_device`);
+2. the players resolved (:func:`usage_errors` turns a bad name into a :class:`RunError`);
+3. :func:`claim`: the run folder locked for this run alone (``run.lock``), refused if it holds
+   results of another run (unless ``resume=true`` goes on with the *same* run, or
+   ``overwrite=true`` deletes them), a finished run recognised and left as it is, and the Hydra
+   config written to ``.hydra/`` only then.
+
+A run's identity (:func:`run_identity`) is its config, minus :data:`MAY_CHANGE_ON_RESUME`, plus
+the players it plays (a zoo name, or the sha256 of a policy file). Training runs keep it in
+``checkpoint.pt``; scores and activation analyses in ``score.json`` / ``density.json``.
+
+:class:`RunError` is the project's error for input or a run folder it refuses: ``run.py``
+prints its message alone (the traceback with ``HYDRA_FULL_ERROR=1``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime
+import errno
+import fcntl
+import hashlib
+import json
+import logging
+import math
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import uuid
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+
+import torch
+from omegaconf import OmegaConf
+
+from torchrl_adv.modules import atomic_save
+
+log = logging.getLogger(__name__)
+
+
+class RunError(Exception):
+    """A run refused before (or instead of) doing its work: bad input, a busy run folder, a
+    folder holding another run. The message says what is wrong and what to do."""
+
+
+# ---- settings ---------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    """One config setting and what it may hold: ``kind`` is ``int``, ``number``, ``bool`` or
+    ``choice``; ``low`` / ``high`` bound numbers (``open_low``: strictly above ``low``);
+    ``each``: the value is a non-empty list of such values; ``optional``: null is allowed."""
+
+    key: str
+    kind: str
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    choices: tuple[str, ...] = ()
+    each: bool = False
+    optional: bool = False
+
+    def describe(self) -> str:
+        if self.kind == "bool":
+            what = "true or false"
+        elif self.kind == "choice":
+            what = "one of " + ", ".join(self.choices)
+        else:
+            what = "an integer" if self.kind == "int" else "a number"
+            if self.low is not None and self.high is not None:
+                what += f" in [{self.low:g}, {self.high:g}]"
+            elif self.low is not None:
+                what += f" {'>' if self.open_low else '>='} {self.low:g}"
+        if self.each:
+            what = f"a non-empty list, each {what}"
+        return what + (" (or null)" if self.optional else "")
+
+    def accepts(self, value) -> bool:
+        if value is None:
+            return self.optional
+        if self.each:
+            return isinstance(value, (list, tuple)) and len(value) > 0 and all(
+                dataclasses.replace(self, each=False, optional=False).accepts(v) for v in value)
+        if self.kind == "bool":
+            return isinstance(value, bool)
+        if self.kind == "choice":
+            return value in self.choices
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return False
+        if not math.isfinite(value) or (self.kind == "int" and value != int(value)):
+            return False
+        if self.low is not None and (value <= self.low if self.open_low else value < self.low):
+            return False
+        return self.high is None or value <= self.high
+
+
+def _int(key, low=None, **kwargs):
+    return Setting(key, "int", low=low, **kwargs)
+
+
+def _number(key, low=None, high=None, **kwargs):
+    return Setting(key, "number", low=low, high=high, **kwargs)
+
+
+def _flag(key):
+    return Setting(key, "bool")
+
+
+def _choice(key, *choices, **kwargs):
+    return Setting(key, "choice", choices=tuple(choices), **kwargs)
+
+
+_COMMON = (_int("seed", 0), _int("env.num_envs", 1), _int("env.num_workers", 1),
+           _int("env.game.episode_limit", 1), _flag("progress"), _flag("resume"),
+           _flag("overwrite"))
+_TRAINING = (
+    _int("attack.total_frames", 1), _int("attack.batch_size", 1), _int("attack.minibatches", 1),
+    _int("attack.epochs", 1), _number("attack.lr", 0, open_low=True), _flag("attack.anneal_lr"),
+    _number("attack.gamma", 0, 1), _number("attack.gae_lambda", 0, 1),
+    _number("attack.clip_epsilon", 0, open_low=True), _flag("attack.clip_value"),
+    _number("attack.max_grad_norm", 0, open_low=True), _number("attack.entropy_coef", 0),
+    _number("attack.value_coef", 0), _int("attack.hidden_sizes", 1, each=True),
+    _int("attack.eval_every", 1), _int("attack.eval_episodes", 1),
+    _int("attack.final_episodes", 0),
+)
+_MASKS = ("initialization", "zeros", "noise")
+SETTINGS: dict[str, tuple[Setting, ...]] = {
+    "score": (*_COMMON, _int("episodes", 1), _flag("deterministic"),
+              _choice("mask_kind", *_MASKS), _flag("render"), _int("render_episodes", 1),
+              _int("render_max_steps", 1, optional=True)),
+    "attack": (*_COMMON, *_TRAINING, _choice("mask_kind", *_MASKS)),
+    "defend": (*_COMMON, *_TRAINING, _choice("defence.mode", "single", "dual"),
+               _choice("defence.reward", "sparse", "game"),
+               _number("defence.adversary_probability", 0, 1)),
+    "activations": (*_COMMON, _int("timesteps", 1), _int("gmm.components", 1, each=True),
+                    _choice("gmm.covariances", "full", "tied", "diag", "spherical", each=True),
+                    _int("gmm.max_iter", 1), _choice("gmm.criterion", "validation", "bic"),
+                    _number("tsne.perplexity", 0, open_low=True), _int("tsne.per_opponent", 1)),
+}
+"""The settings each pipeline checks before it starts (a key absent from the config is skipped)."""
+
+_ABSENT = object()
+
+
+def check_settings(cfg, pipeline: str) -> None:
+    """Refuse (:class:`RunError`, every problem at once) settings outside their range
+    (:data:`SETTINGS`), ``resume`` with ``overwrite``, and a device this machine lacks."""
+    problems = []
+    for setting in SETTINGS[pipeline]:
+        value = OmegaConf.select(cfg, setting.key, default=_ABSENT)
+        if value is not _ABSENT:
+            if OmegaConf.is_config(value):
+                value = OmegaConf.to_container(value, resolve=True)
+            if not setting.accepts(value):
+                problems.append(f"{setting.key} must be {setting.describe()}, got {value!r}")
+    if cfg.get("resume") is True and cfg.get("overwrite") is True:
+        problems.append("resume=true and overwrite=true contradict each other: resume continues "
+                        "the run in the folder, overwrite deletes it and starts over")
+    if problems:
+        raise RunError("Invalid settings:\n  " + "\n  ".join(problems))
+    check_device(str(cfg.get("device", "cpu")))
+
+
+def check_device(device: str) -> torch.device:
+    """``device`` as a ``torch.device``, or a :class:`RunError` saying what this machine lacks
+    (a CUDA build of torch, a visible GPU) and how to get it."""
+    try:
+        parsed = torch.device(device)
+    except (RuntimeError, ValueError):
+        raise RunError(f"device must be cpu, cuda or cuda:<index>, got {device!r}") from None
+    if parsed.type == "cuda":
+        version = torch.__version__.split("+")[0]
+        if torch.version.cuda is None and torch.version.hip is None:
+            raise RunError(
+                f"device={device}, but this torch ({torch.__version__}) is a CPU-only build: it "
+                "has no CUDA. Install a CUDA build of the same version into this environment, "
+                f"e.g. pip install torch=={version} --index-url "
+                "https://download.pytorch.org/whl/<cuda tag, e.g. cu128> (the tag for your "
+                "driver: https://pytorch.org/get-started/locally/), or use device=cpu.")
+        if not torch.cuda.is_available():
+            raise RunError(
+                f"device={device}, but torch {torch.__version__} (CUDA {torch.version.cuda}) "
+                "finds no GPU: no NVIDIA driver, or CUDA_VISIBLE_DEVICES hides the GPUs (check "
+                "nvidia-smi), or use device=cpu.")
+        if parsed.index is not None and parsed.index >= torch.cuda.device_count():
+            raise RunError(f"device={device}, but this machine has "
+                           f"{torch.cuda.device_count()} GPU(s): cuda:0 to "
+                           f"cuda:{torch.cuda.device_count() - 1}")
+    elif parsed.type == "mps":
+        if not torch.backends.mps.is_available():
+            raise RunError(f"device={device}, but this machine has no usable Apple GPU (MPS)")
+    elif parsed.type != "cpu":
+        raise RunError(f"device must be cpu, cuda or cuda:<index>, got {device!r}")
+    return parsed
+
+
+@contextlib.contextmanager
+def usage_errors(what: str = "") -> Iterator[None]:
+    """Turn the errors of a bad name or file (unknown game, group or player, missing or corrupt
+    policy file) into a :class:`RunError` with the same message."""
+    try:
+        yield
+    except RunError:
+        raise
+    except (ValueError, KeyError, FileNotFoundError) as error:
+        message = error.args[0] if isinstance(error, KeyError) and error.args else str(error)
+        raise RunError(f"{what}{message}") from error
+
+
+# ---- run identity -----------------------------------------------------------------------------
+MAY_CHANGE_ON_RESUME = (
+    "resume", "resume_dir", "overwrite",              # how this start treats the folder
+    "progress", "wandb",                              # display and logging
+    "device",                                         # where the networks run
+    "zoo.root", "zoo.cache_dir", "zoo.library",       # where players are read from: players
+                                                      # are compared by name or file sha256
+    "attack.total_frames",                            # train longer (or stop sooner)
+    "attack.eval_every", "attack.eval_episodes",      # evaluation only
+    "attack.final_episodes",
+    "save_as", "defence.save_as",                     # where the result is published
+)
+"""Config keys (and their sub-keys) that may differ when a run is resumed; any other difference
+between a run folder's identity and the new config is refused."""
+
+PLAYER_PREFIX = "player:"
+
+
+def _flatten(config: Mapping, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in config.items():
+        if isinstance(value, Mapping) and value:
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def _may_change(key: str) -> bool:
+    return any(key == k or key.startswith(k + ".") for k in MAY_CHANGE_ON_RESUME)
+
+
+def config_identity(config) -> dict:
+    """The keys of a (resolved) config that make a run what it is: every key, dotted, except
+    :data:`MAY_CHANGE_ON_RESUME`."""
+    if OmegaConf.is_config(config):
+        config = OmegaConf.to_container(config, resolve=True)
+    return {key: value for key, value in _flatten(config).items() if not _may_change(key)}
+
+
+def file_digest(path: str | os.PathLike) -> str:
+    """``sha256:<first 16 hex digits>`` of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return "sha256:" + digest.hexdigest()[:16]
+
+
+def player_identity(name: str) -> str:
+    """A resolved player's name as the identity compares it: a policy file by its content, a
+    zoo or baseline name as it is."""
+    return file_digest(name) if os.path.isfile(name) else name
+
+
+def run_identity(cfg, players: Mapping[str, str]) -> dict:
+    """The identity of the run ``cfg`` describes: :func:`config_identity` plus every player
+    (config key → resolved name or path) by :func:`player_identity`."""
+    identity = config_identity(cfg)
+    identity.update({f"{PLAYER_PREFIX}{key}": player_identity(str(name))
+                     for key, name in players.items()})
+    return identity
+
+
+def identity_differences(stored: Mapping, current: Mapping) -> list[str]:
+    """``key: stored -> current`` for every key whose value differs (``<absent>`` if missing)."""
+    absent = "<absent>"
+    return [f"{key}: {stored.get(key, absent)!r} -> {current.get(key, absent)!r}"
+            for key in sorted(set(stored) | set(current))
+            if stored.get(key, absent) != current.get(key, absent)]
+
+
+def check_same_run(folder: Path, stored: Mapping | None, current: Mapping) -> None:
+    """Refuse to go on in ``folder`` with ``current`` if its run was ``stored``; a folder
+    written before identities were recorded (``stored`` None) is resumed with a warning."""
+    if stored is None:
+        log.warning("%s was written before run identities were recorded: resuming it without "
+                    "checking that it is the same run", folder)
+        return
+    if not any(key.startswith(PLAYER_PREFIX) for key in stored):
+        current = {k: v for k, v in current.items() if not k.startswith(PLAYER_PREFIX)}
+    differences = identity_differences(stored, current)
+    if differences:
+        raise RunError(
+            f"{folder} holds a run made with another configuration, and resume=true goes on "
+            "only with the same run. Differences (in the folder -> now):\n  "
+            + "\n  ".join(differences)
+            + "\nThese may change on resume: " + ", ".join(MAY_CHANGE_ON_RESUME)
+            + ".\nResume with the folder's values, choose another folder (hydra.run.dir=...), "
+            "or delete the run and start over with overwrite=true.")
+
+
+# ---- the lock ---------------------------------------------------------------------------------
+LOCK_NAME = "run.lock"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class RunLock:
+    """An exclusive lock on a run folder: ``run.lock`` names the holder (pid, host, start time,
+    command) and is held with ``flock``, which ends with the process, also on ``kill -9``.
+
+    A lock file nobody holds is a stale one (its run died without releasing it): it is taken
+    over, with a warning. On a file system where ``flock`` does nothing, a lock naming a live
+    process of this host is still refused.
+    """
+
+    def __init__(self, folder: str | os.PathLike):
+        self.path = Path(folder) / LOCK_NAME
+        self._fd: int | None = None
+
+    @staticmethod
+    def _holder(fd: int) -> dict:
+        try:
+            return json.loads(os.pread(fd, 65536, 0).decode() or "{}")
+        except (ValueError, OSError):
+            return {}
+
+    def _busy(self, holder: dict) -> RunError:
+        who = (f"pid {holder.get('pid', '?')} on {holder.get('host', '?')}, started "
+               f"{holder.get('started', '?')}: {holder.get('command', '?')}")
+        return RunError(
+            f"{self.path.parent} is in use by another run ({who}). Two runs in one folder would "
+            "mix their files: wait for it to end, or choose another folder "
+            f"(hydra.run.dir=...). If that run is gone, delete {self.path}.")
+
+    def acquire(self) -> None:
+        """Take the lock, or raise :class:`RunError` naming the run that holds it."""
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as error:
+                holder = self._holder(fd)
+                os.close(fd)
+                if error.errno in (errno.EAGAIN, errno.EACCES):
+                    raise self._busy(holder) from None
+                raise
+            try:  # released (unlinked) by its holder between our open and flock: try again
+                if os.fstat(fd).st_ino == os.stat(self.path).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
+            os.close(fd)
+        previous = self._holder(fd)
+        if previous:
+            pid, host = previous.get("pid"), previous.get("host")
+            if host == socket.gethostname() and isinstance(pid, int) and pid != os.getpid() \
+                    and _pid_alive(pid):
+                os.close(fd)
+                raise self._busy(previous)
+            log.warning("took over the stale lock %s: pid %s on %s, started %s, ended without "
+                        "releasing it (killed?)", self.path, pid, host, previous.get("started"))
+        me = {"pid": os.getpid(), "host": socket.gethostname(),
+              "started": datetime.datetime.now().isoformat(timespec="seconds"),
+              "command": " ".join(sys.argv)[:1000]}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(me).encode(), 0)
+        os.fsync(fd)
+        self._fd = fd
+
+    def release(self) -> None:
+        """Delete the lock file and let go of it (nothing if not held)."""
+        if self._fd is None:
+            return
+        try:
+            self.path.unlink(missing_ok=True)
+        finally:
+            os.close(self._fd)
+            self._fd = None
+
+
+# ---- training checkpoints ---------------------------------------------------------------------
+CHECKPOINT, PREVIOUS_CHECKPOINT = "checkpoint.pt", "checkpoint.prev.pt"
+
+
+def save_checkpoint(state: dict, folder: str | os.PathLike) -> Path:
+    """Write ``state`` as ``folder/checkpoint.pt`` atomically, the one it replaces kept as
+    ``checkpoint.prev.pt``: whenever the process dies, one of the two is whole."""
+    folder = Path(folder)
+    current, previous = folder / CHECKPOINT, folder / PREVIOUS_CHECKPOINT
+    if current.exists():
+        os.replace(current, previous)
+    return atomic_save(state, current)
+
+
+def _load(path: Path) -> dict:
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(state, dict) or "frames" not in state or "network" not in state:
+        raise ValueError("not a training checkpoint of this project")
+    return state
+
+
+def read_checkpoint(folder: str | os.PathLike) -> dict | None:
+    """The training checkpoint of a run folder (on the CPU), None if it has none.
+
+    ``checkpoint.pt`` if it is readable; otherwise ``checkpoint.prev.pt`` (one batch older),
+    with a warning, the damaged file kept as ``checkpoint.pt.corrupt``. A :class:`RunError`
+    names the files and the ways out if neither can be read.
+    """
+    folder = Path(folder)
+    current, previous = folder / CHECKPOINT, folder / PREVIOUS_CHECKPOINT
+    damage = {}
+    for path in (current, previous):
+        if not path.exists():
+            continue
+        try:
+            state = _load(path)
+        except Exception as error:  # torch reports damage with many exception types
+            damage[path] = f"{type(error).__name__}: {error}"
+            continue
+        if path == previous:
+            if current in damage:
+                os.replace(current, folder / (CHECKPOINT + ".corrupt"))
+            log.warning("%s: resuming from %s at %d frames (one batch back)",
+                        f"{current} is unreadable ({damage[current]}; kept as "
+                        f"{CHECKPOINT}.corrupt)" if current in damage else f"{current} is missing",
+                        previous, int(state["frames"]))
+        return state
+    if not damage:
+        return None
+    details = "\n  ".join(f"{path}: {why}" for path, why in damage.items())
+    raise RunError(
+        f"No readable checkpoint in {folder}:\n  {details}\nRestore one of them from a backup, "
+        f"or start the run over with overwrite=true (it deletes the run's files).")
+
+
+def checkpoint_run(state: dict, folder: str | os.PathLike) -> tuple[dict | None, str]:
+    """(identity, run id) stored in a training checkpoint; a checkpoint written before
+    identities were recorded gives (None, the id its wandb run was given then)."""
+    if "run" in state:
+        run = json.loads(state["run"])
+        return run["identity"], run["id"]
+    return None, hashlib.sha1(str(Path(folder).resolve()).encode()).hexdigest()[:12]
+
+
+# ---- run folders ------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class FolderKind:
+    """What a pipeline writes into its run folder: ``outputs`` (refused, kept or deleted as a
+    whole), and the file that records the run (``checkpoint.pt`` for training runs)."""
+
+    outputs: tuple[str, ...]
+    record: str
+    resume_does: str
+
+
+_TRAINING_OUTPUTS = (CHECKPOINT, PREVIOUS_CHECKPOINT, CHECKPOINT + ".corrupt", "metrics.csv",
+                     "result.json", "learning_curve.png", "wandb")
+FOLDERS: dict[str, FolderKind] = {
+    "attack": FolderKind((*_TRAINING_OUTPUTS, "adversary.pt"), CHECKPOINT,
+                         "continues it from its checkpoint (a finished run is left as it is)"),
+    "defend": FolderKind((*_TRAINING_OUTPUTS, "victim.pt"), CHECKPOINT,
+                         "continues it from its checkpoint (a finished run is left as it is)"),
+    "score": FolderKind(("score.json", "videos"), "score.json",
+                        "keeps the score if it was made with this config"),
+    "activations": FolderKind(("density.json", "datasets", "density.png", "tsne.png",
+                               "tsne.npz", "tsne_by_opponent.png"), "density.json",
+                              "keeps the analysis if it was made with this config"),
+}
+
+
+@dataclasses.dataclass
+class Run:
+    """A claimed run folder: the run's identity and id (its wandb run id), the checkpoint to go
+    on from (training runs resumed), and ``finished``: the stored result of a finished run that
+    is left as it is (None when there is work to do)."""
+
+    folder: Path
+    identity: dict
+    id: str
+    checkpoint: dict | None = None
+    finished: dict | None = None
+
+    def record(self) -> dict:
+        """What a training checkpoint stores about the run (see :func:`checkpoint_run`)."""
+        return {"run": json.dumps({"id": self.id, "identity": self.identity})}
+
+
+def _delete(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    else:
+        path.unlink()
+
+
+def _remove_partial_writes(folder: Path, kind: FolderKind) -> None:
+    """Temporary files of an atomic write whose writer died (we hold the lock: none is live)."""
+    for partial in folder.glob("*.part"):
+        if any(partial.name.startswith(name + ".") for name in kind.outputs):
+            partial.unlink(missing_ok=True)
+
+
+def _open(cfg, pipeline: str, folder: Path, identity: dict) -> Run:
+    kind = FOLDERS[pipeline]
+    _remove_partial_writes(folder, kind)
+    present = [name for name in kind.outputs if (folder / name).exists()]
+    if present and cfg.get("overwrite"):
+        log.warning("overwrite=true: deleting %s in %s", ", ".join(present), folder)
+        for name in present:
+            _delete(folder / name)
+        present = []
+    if present and not cfg.get("resume"):
+        raise RunError(
+            f"{folder} holds the results of a run ({', '.join(present)}); a new run would "
+            f"overwrite them. resume=true {kind.resume_does}; overwrite=true deletes them and "
+            "starts over; or choose another folder (hydra.run.dir=...).")
+    run = Run(folder, identity, uuid.uuid4().hex[:12])
+    if not present:
+        return run
+    if kind.record == CHECKPOINT:
+        run.checkpoint = read_checkpoint(folder)
+        if run.checkpoint is None:
+            return run
+        stored, run.id = checkpoint_run(run.checkpoint, folder)
+        check_same_run(folder, stored, identity)
+        result = folder / "result.json"
+        if result.is_file() and int(run.checkpoint["frames"]) >= int(cfg.attack.total_frames):
+            run.finished = json.loads(result.read_text())
+        return run
+    record = folder / kind.record
+    if record.is_file():
+        stored = json.loads(record.read_text())
+        check_same_run(folder, stored.get("identity") or (
+            config_identity(stored["config"]) if "config" in stored else None), identity)
+        run.finished = stored
+    return run
+
+
+def save_hydra_config(cfg) -> None:
+    """Write ``.hydra/`` (config, hydra config, overrides) into the Hydra run folder, as Hydra
+    does when ``hydra.output_subdir`` is set; ``conf/config.yaml`` leaves it to the pipelines,
+    so that a refused run never overwrites the config of the run whose folder it is."""
+    from hydra.core.hydra_config import HydraConfig
+
+    hydra = HydraConfig.get()
+    if hydra.output_subdir is not None:  # Hydra wrote it already
+        return
+    folder = Path(hydra.runtime.output_dir) / ".hydra"
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, content in (("config.yaml", cfg), ("hydra.yaml", OmegaConf.create({"hydra": hydra})),
+                          ("overrides.yaml", hydra.overrides.task)):
+        (folder / name).write_text(OmegaConf.to_yaml(content), encoding="utf-8")
+
+
+def output_dir(cfg) -> Path:
+    """The run folder: ``resume_dir`` if set, else the Hydra run folder."""
+    from hydra.core.hydra_config import HydraConfig
+
+    return Path(cfg.get("resume_dir") or HydraConfig.get().runtime.output_dir)
+
+
+@contextlib.contextmanager
+def claim(cfg, pipeline: str, identity: dict, folder: str | os.PathLike | None = None
+          ) -> Iterator[Run]:
+    """Lock the run folder for the length of the block and decide what the run does there:
+    start (an empty folder, or ``overwrite=true``: the old outputs deleted), go on
+    (``resume=true``, the same identity), or nothing (``Run.finished``: a finished run's stored
+    result). Anything else is refused with a :class:`RunError`, before any file is touched."""
+    folder = Path(folder) if folder is not None else output_dir(cfg)
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = RunLock(folder)
+    lock.acquire()
+    try:
+        run = _open(cfg, pipeline, folder, identity)
+        if run.finished is None:
+            save_hydra_config(cfg)
+        else:
+            log.info("%s holds a finished %s run with this config: left as it is (overwrite=true "
+                     "starts it over)", folder, pipeline)
+        yield run
+    finally:
+        lock.release()
+
+
+# ---- rendering --------------------------------------------------------------------------------
+_RENDER_PROBE = """
+import os
+try:
+    from dm_control import mujoco
+    physics = mujoco.Physics.from_xml_string(
+        "<mujoco><worldbody><light pos='0 0 2'/><geom size='0.1'/></worldbody></mujoco>")
+    physics.render(16, 16)
+except Exception as error:
+    print(f"{type(error).__name__}: {error}", flush=True)
+    os._exit(1)
+os._exit(0)
+"""
+
+
+def check_renderer() -> None:
+    """Render one tiny frame in a child process with this process's ``MUJOCO_GL``; a
+    :class:`RunError` saying what to install if it fails (no episode is played first, and this
+    process never holds a half-made OpenGL context)."""
+    probe = subprocess.run([sys.executable, "-c", _RENDER_PROBE], capture_output=True,
+                           text=True, env=os.environ.copy(), timeout=300)
+    if probe.returncode != 0:
+        why = probe.stdout.strip() or probe.stderr.strip().splitlines()[-1:] or ["no output"]
+        raise RunError(
+            f"render=true, but offscreen rendering fails with "
+            f"MUJOCO_GL={os.environ.get('MUJOCO_GL', 'auto')} ({''.join(why)}). Install EGL "
+            "(Debian: apt install libegl1 libgl1-mesa-dri) and set MUJOCO_GL=egl, or OSMesa "
+            "(apt install libosmesa6) and set MUJOCO_GL=osmesa; or score without render=true.")
