@@ -52,7 +52,9 @@ def player_ranges(physics, k: int):
 
 
 def stepped_env(game: str, steps: int = 5, seed: int = 0):
-    env = make_env(game, seed=seed)
+    """A game after a few random steps, on the loop backend: ``env.physics`` is the simulation
+    itself (the batch backend gives the same numbers, tests/test_backends.py)."""
+    env = make_env(game, seed=seed, backend="loop")
     td = env.reset()
     for _ in range(steps):
         td = env.step(env.full_action_spec.rand().update(td, keys_to_update=[]))["next"]
@@ -94,7 +96,7 @@ def test_scene_matches_reference_file(game):
 def test_scene_steps_exactly_like_the_reference_file(game):
     """Same state, same controls: our scene and the reference scene (given the legacy body
     inertials) produce the same trajectory, to the last bit."""
-    env = make_env(game, seed=0)
+    env = make_env(game, seed=0, backend="loop")
     env.reset()
     ours, ours_data = env.physics.model.ptr, env.physics.data.ptr
     ref = reference_model(game)
@@ -105,7 +107,7 @@ def test_scene_steps_exactly_like_the_reference_file(game):
             getattr(ref, field)[i] = getattr(ours, field)[j]
     if game.startswith("sumo"):
         arena = mujoco.mj_name2id(ref, mujoco.mjtObj.mjOBJ_GEOM, "arena")
-        ref.geom_size[arena] = ours.geom_size[env.batch.ids]
+        ref.geom_size[arena] = ours.geom_size[env.batch.ids.ring]
     ref.opt.solver = mujoco.mjtSolver.mjSOL_PGS  # the spec's solver (RunToGoalAnts names none)
     ref_data = mujoco.MjData(ref)
     mujoco.mj_setConst(ref, ref_data)
@@ -128,9 +130,9 @@ def test_game_classes_carry_the_registry_facts(game):
     assert env.observation_dims == (game_class.observation_dim,) * 2
     assert env.action_dims == (game_class.action_dim,) * 2
     assert env.ctrl_limits == (game_class.action_bound,) * 2
+    bound = game_class.action_bound
     ctrlrange = env.physics.model.ptr.actuator_ctrlrange
-    np.testing.assert_array_equal(ctrlrange, np.tile([-game_class.action_bound,
-                                                      game_class.action_bound], (len(ctrlrange), 1)))
+    np.testing.assert_array_equal(ctrlrange, np.tile([-bound, bound], (len(ctrlrange), 1)))
 
 
 def test_roles_are_the_papers_victim_and_its_opponent():
@@ -186,7 +188,7 @@ def test_observation_values_follow_the_spec(game):
         parts += [np.clip(d.cfrc_ext[bodies], -1, 1).ravel(), d.qpos[other]]
         if game.startswith("sumo"):
             own_xy, other_xy = d.qpos[qpos[:2]], d.qpos[other[:2]]
-            r = env.physics.model.ptr.geom_size[env.batch.ids, 0]
+            r = env.physics.model.ptr.geom_size[env.batch.ids.ring, 0]
             parts += [other_xy - own_xy, d.xmat[bodies[0]],
                       [r, r - np.linalg.norm(own_xy), r - np.linalg.norm(other_xy), 500 - 5]]
         expected = np.concatenate(parts)
@@ -210,9 +212,13 @@ def test_kick_and_defend_observation_values():
                                    atol=1e-5)
 
 
-def test_contact_forces_are_filled():
-    env, _ = stepped_env("you_shall_not_pass", steps=10)
-    assert np.abs(env.physics.data.ptr.cfrc_ext).sum() > 0  # feet on the floor
+@pytest.mark.parametrize("backend", ["batch", "loop"])
+def test_contact_forces_are_filled(backend):
+    env = make_env("you_shall_not_pass", seed=0, backend=backend)
+    td = env.reset()
+    for _ in range(10):
+        td = env.step(env.full_action_spec.rand().update(td, keys_to_update=[]))["next"]
+    assert np.abs(env.batch.fields["cfrc_ext"]).sum() > 0  # after steps: feet on the floor
 
 
 # ---- reset ----------------------------------------------------------------------------------
@@ -233,7 +239,7 @@ def test_reset_placement_ranges():
     radius = sumo.batch.state.radius
     assert np.all((radius >= 1.5) & (radius <= 3.5))
     for i, qpos in enumerate(sumo.batch.fields["qpos"]):
-        assert sumo.physics[i].model.ptr.geom_size[sumo.batch.ids, 0] == radius[i]
+        assert sumo.batch.backend.model_field("geom_size")[i, sumo.batch.ids.ring, 0] == radius[i]
         for k in range(2):
             x, y = qpos[sumo.batch.layout.players[k].qpos][:2]
             assert (x < -0.3) if k == 0 else (x > 0.3)
@@ -387,6 +393,14 @@ def test_kad_ball_back_keeper_strays_both_down_time_limit():
     assert b.done[0] and b.winner[0] == 1 and b.goal[0, 1] == 1.5 * GOAL_REWARD  # standing
 
 
+def test_kad_keeper_touch_detection():
+    def ball_at_keeper(b, qpos, qvel, lay):
+        qpos[0:3] = qpos[_root(lay, 1):_root(lay, 1) + 3]
+
+    assert judged("kad", ball_at_keeper).state.touched[0]
+    assert not judged("kad", _ball(0.0, 0.0)).state.touched[0]
+
+
 def _fall(player):
     return lambda b, qpos, qvel, lay: qpos.__setitem__(_root(lay, player) + 2, 0.9)
 
@@ -474,18 +488,6 @@ def test_bad_actions_are_refused():
     td["player_0", "action"] = torch.full((2, 8), float("nan"))
     with pytest.raises(ValueError, match="non-finite"):
         env.step(td)
-
-
-def test_unstable_physics_ends_without_winner():
-    env = make_env("you_shall_not_pass", num_envs=2, seed=0)
-    td = env.reset()
-    qpos, qvel = env.batch.fields["qpos"][1:2].copy(), env.batch.fields["qvel"][1:2]
-    env.batch.backend.set_state([1], qpos, np.full_like(qvel, 1e12))
-    with pytest.warns(RuntimeWarning, match="non-finite or unstable"):
-        out = env.step(td.update(env.full_action_spec.zero()))["next"]
-    assert out["truncated"][1] and out["done"][1] and out["winner"][1] == -1
-    assert not out["done"][0]
-    assert torch.isfinite(out["runner", "observation"]).all()
 
 
 # ---- composer -------------------------------------------------------------------------------

@@ -13,7 +13,6 @@ import typing
 import warnings
 
 import numpy as np
-from dm_control import mjcf
 
 from torchrl_adv.envs.backends import PhysicsBackend
 from torchrl_adv.envs.layout import RAW_FIELD_NAMES, Layout
@@ -47,12 +46,11 @@ class GameBatch:
     Args:
         game: the game.
         backend: the physics of the scenes.
-        physics: a compiled scene of the game (where its MJCF elements are).
     """
 
-    def __init__(self, game: BansalGame, backend: PhysicsBackend, physics: mjcf.Physics):
+    def __init__(self, game: BansalGame, backend: PhysicsBackend):
         self.game, self.backend = game, backend
-        self.layout = Layout(game.players, game.extras, physics)
+        self.layout = Layout(game.players, game.extras, backend.scene)
         n = backend.nsim
         self.fields = backend.bind(RAW_FIELD_NAMES)
         self.flat = np.zeros((n, self.layout.width))
@@ -65,7 +63,7 @@ class GameBatch:
         self.com_before = np.zeros((n, 2))
         self.bad_states = np.zeros(n, np.int64)
         self.gather = tuple(self.layout.gather(game.segments[k], k) for k in range(2))
-        self.ids = game.model_ids(physics, self.layout)
+        self.ids = game.model_ids(backend.scene, self.layout)
         self.state = game.new_state(self)
 
     def __len__(self) -> int:

@@ -323,6 +323,7 @@ class Field(composer.Arena):
         for goal, x in (("rightgoal", 4), ("leftgoal", -4)):
             root.worldbody.add("geom", name=goal, type="cylinder", size=(0.03,),
                                fromto=(x, -5, 0, x, 5, 0), rgba=self.goal_rgba)
+        fidelity.add_contact_force_sensor(root)
         root.visual.quality.shadowsize = 4096
         root.visual.map.znear = 0.01
         # Fixed camera for videos: from the side, looking at the middle of the field.

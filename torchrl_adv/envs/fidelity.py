@@ -7,9 +7,17 @@ Both fixes of the games spec live here and nowhere else:
    end (no hemispheres). We let MuJoCo itself compute each body's inertia from such cylinders and
    write the result into the body as an explicit ``<inertial>``: the model keeps its capsules for
    collisions and rendering, and carries the legacy masses (humanoid 39.65 kg, ant 0.879 kg).
-2. **Contact forces** (:func:`update_contact_forces`). Modern MuJoCo fills ``cfrc_ext`` only in
-   ``mj_rnePostConstraint``; the games call it after every step and every reset, before building
-   observations.
+2. **Contact forces** (:func:`add_contact_force_sensor`). Modern MuJoCo fills ``cfrc_ext``
+   only in ``mj_rnePostConstraint``, which its forward pass runs only for a sensor that needs
+   it. Every arena carries such a sensor, so that every forward pass — each physics substep's,
+   each reset's — fills ``cfrc_ext`` inside MuJoCo, on every physics backend alike. After a
+   control step the contact forces (observations, contact costs) and the contacts (the touch
+   rules, read through contact sensors) are those of the forward pass at the start of the
+   step's last substep, where MuJoCo evaluates sensors; the other derived quantities (cinert,
+   cvel, ...) are what ``mj_step`` leaves, from its last RK4 stage. (Before the physics
+   backends, ``mj_rnePostConstraint`` was called after ``mj_step``, on the data of that last RK4
+   stage: the contacts of a state a substep later. A threaded batch of simulations,
+   ``mujoco.batch``, has no way to make that call; see README "The games".)
 """
 
 from __future__ import annotations
@@ -58,6 +66,9 @@ def apply_legacy_capsule_inertia(root: mjcf.RootElement) -> None:
             "inertial", mass=mass, pos=ipos, quat=iquat, diaginertia=inertia)
 
 
-def update_contact_forces(model: mujoco.MjModel, data: mujoco.MjData) -> None:
-    """Fill ``cfrc_ext`` (and ``cacc``/``cfrc_int``) as MuJoCo 1.x did inside every forward pass."""
-    mujoco.mj_rnePostConstraint(model, data)
+def add_contact_force_sensor(root: mjcf.RootElement) -> None:
+    """Give the scene ``root`` an accelerometer at the origin: a sensor that needs
+    ``mj_rnePostConstraint``, so that every forward pass fills ``cfrc_ext``."""
+    site = root.worldbody.add("site", name="contact_force_probe", pos=(0, 0, 0), size=(0.01,),
+                              rgba=(0, 0, 0, 0))
+    root.sensor.add("accelerometer", name="contact_force_probe", site=site)

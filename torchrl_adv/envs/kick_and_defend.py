@@ -12,13 +12,12 @@ from torchrl_adv.envs.task import GOAL_REWARD, BansalGame, win
 
 
 @dataclasses.dataclass(frozen=True)
-class BallIds:
-    """Where the ball and the keeper are in the compiled model and in the state matrix."""
+class BallColumns:
+    """Where the ball and the keeper's touch are in the state matrix."""
 
-    geom: int
-    keeper_geoms: np.ndarray  # (ngeom,) bool
-    qpos: np.ndarray  # state columns of the ball's x, y, z
-    qvel: np.ndarray  # state columns of the ball's linear velocity
+    qpos: np.ndarray  # the ball's x, y, z
+    qvel: np.ndarray  # the ball's linear velocity
+    keeper_touch: int  # number of contacts between the ball and a keeper geom
 
 
 class KickAndDefend(BansalGame):
@@ -42,6 +41,11 @@ class KickAndDefend(BansalGame):
         frame.pos = (0, 0, 0.2)
         frame.add("joint", name="ball", type="free", armature=0, damping=0.001, limited=False)
 
+    def _add_sensors(self):
+        self.keeper_touch = self._arena.mjcf_model.sensor.add(
+            "contact", name="keeper_touches_ball", geom1=self.ball.geom,
+            subtree2=self.players[1].torso, data="found")
+
     def _observation_segments(self):
         def qpos_without_xy(player):
             return lambda lay, k: lay.field_index("qpos", player(k))[2:]
@@ -56,10 +60,9 @@ class KickAndDefend(BansalGame):
         return segs, segs
 
     def model_ids(self, physics, layout):
-        return BallIds(geom=int(physics.bind(self.ball.geom).element_id),
-                       keeper_geoms=layout.geom_owner == 1,
-                       qpos=layout.offsets["qpos"].start + np.arange(3),
-                       qvel=layout.offsets["qvel"].start + np.arange(3))
+        return BallColumns(qpos=layout.offsets["qpos"].start + np.arange(3),
+                           qvel=layout.offsets["qvel"].start + np.arange(3),
+                           keeper_touch=layout.sensor_column(physics, self.keeper_touch))
 
     def place(self, batch, ids, qpos, qvel, random_states):
         # Draw order of each scene: kicker x, y, keeper x, y, ball x, y (as the reference).
@@ -82,10 +85,7 @@ class KickAndDefend(BansalGame):
         batch.state.direction[ids, 0] = np.where(kicker_x > ball_x, -1.0, 1.0)
 
     def track_contacts(self, batch):
-        for i in np.flatnonzero(~batch.state.touched):
-            pairs, _ = batch.backend.contacts(i)
-            with_ball = pairs[(pairs == batch.ids.geom).any(1)]
-            batch.state.touched[i] = bool(batch.ids.keeper_geoms[with_ball].any())
+        batch.state.touched |= batch.flat[:, batch.ids.keeper_touch] > 0
 
     def fill_extras(self, batch):
         ball = batch.flat[:, batch.ids.qpos]

@@ -15,10 +15,12 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from dm_control import mjcf
 
-# MjData fields copied into the state matrix, with their number of rows and width per row.
+# MjData fields copied into the state matrix, with their number of rows and width per row;
+# sensordata holds the contact sensors of the touch rules.
 RAW_FIELDS = (("qpos", "nq", 1), ("qvel", "nv", 1), ("cinert", "nbody", 10),
               ("cvel", "nbody", 6), ("qfrc_actuator", "nv", 1), ("cfrc_ext", "nbody", 6),
-              ("subtree_com", "nbody", 3), ("ctrl", "nu", 1), ("xmat", "nbody", 9))
+              ("subtree_com", "nbody", 3), ("ctrl", "nu", 1), ("xmat", "nbody", 9),
+              ("sensordata", "nsensordata", 1))
 RAW_FIELD_NAMES = tuple(name for name, _, _ in RAW_FIELDS)
 
 
@@ -96,6 +98,10 @@ class Layout:
         own, qpos = self.players[k].qpos, self.offsets["qpos"]
         return np.concatenate([np.arange(qpos.start, qpos.start + own.start),
                                np.arange(qpos.start + own.stop, qpos.stop)])
+
+    def sensor_column(self, physics: mjcf.Physics, sensor: mjcf.Element) -> int:
+        """Column of the (first) value of an MJCF sensor in the state matrix."""
+        return self.column("sensordata", int(physics.bind(sensor).adr))
 
     def extra_index(self, name: str, k: int) -> np.ndarray:
         """Columns of player ``k``'s extra value ``name`` in the observation source."""

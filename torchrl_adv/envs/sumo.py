@@ -12,6 +12,15 @@ from torchrl_adv.envs.runners import runner_segments
 from torchrl_adv.envs.task import GOAL_REWARD, BansalGame, EpisodeState
 
 
+@dataclasses.dataclass(frozen=True)
+class SumoIds:
+    """The ring geom, and where the players' closest contact is in the state matrix."""
+
+    ring: int
+    touch_found: int  # number of contacts between a geom of player 0 and one of player 1
+    touch_dist: int  # the smallest distance among them (< 0: penetration)
+
+
 @dataclasses.dataclass
 class SumoState(EpisodeState):
     """Sumo's per-scene state: also the ring radius drawn for the episode (n,)."""
@@ -55,13 +64,19 @@ class SumoHumans(BansalGame):
             layout.extra("arena", 4))
         return segs, segs
 
+    def _add_sensors(self):
+        self.players_touch = self._arena.mjcf_model.sensor.add(
+            "contact", name="players_touch", subtree1=self.players[0].torso,
+            subtree2=self.players[1].torso, data="found dist", reduce="mindist")
+
     def model_ids(self, physics, layout):
-        """The ring geom's id."""
-        return int(physics.bind(self._arena.ring).element_id)
+        found = layout.sensor_column(physics, self.players_touch)
+        return SumoIds(ring=int(physics.bind(self._arena.ring).element_id),
+                       touch_found=found, touch_dist=found + 1)
 
     def new_state(self, batch):
         base = super().new_state(batch)
-        ring_radius = batch.backend.model.geom_size[batch.ids, 0]
+        ring_radius = batch.backend.model.geom_size[batch.ids.ring, 0]
         return SumoState(direction=base.direction, touched=base.touched,
                          radius=np.full(len(batch), ring_radius))
 
@@ -71,7 +86,7 @@ class SumoHumans(BansalGame):
         low, high = self.radius_range
         r = low + (high - low) * u[:, 0]  # RandomState.uniform(low, high), vectorised
         batch.state.radius[ids] = r
-        batch.backend.set_model_field("geom_size", ids, (batch.ids, 0), r)
+        batch.backend.set_model_field("geom_size", ids, (batch.ids.ring, 0), r)
         gap = 0.3 + low / 2
         x_ranges = ((-r + gap, np.full_like(r, -0.3)), (np.full_like(r, 0.3), r - gap))
         for k, (x_low, x_high) in enumerate(x_ranges):
@@ -86,12 +101,8 @@ class SumoHumans(BansalGame):
         batch.state.touched[ids] = self.auto_contact
 
     def track_contacts(self, batch):
-        owner = batch.layout.geom_owner
-        for i in np.flatnonzero(~batch.state.touched):
-            pairs, dist = batch.backend.contacts(i)
-            owners = owner[pairs]
-            batch.state.touched[i] = bool(np.any((owners.sum(1) == 1) & (owners.min(1) >= 0)
-                                                 & (dist < 0)))
+        found = batch.flat[:, batch.ids.touch_found] > 0
+        batch.state.touched |= found & (batch.flat[:, batch.ids.touch_dist] < 0)
 
     def fill_extras(self, batch):
         root = batch.root()

@@ -22,7 +22,7 @@ from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 from dm_env import specs
 
-from torchrl_adv.envs import checks, entities, fidelity
+from torchrl_adv.envs import checks, entities
 from torchrl_adv.envs.layout import Layout, Segment
 from torchrl_adv.envs.backends import LoopBackend
 from torchrl_adv.envs.engine import GameBatch, Outcome
@@ -87,6 +87,7 @@ class BansalGame(composer.Task):
         for player, (pos, euler) in zip(self.players, self.start_poses):
             frame = self._arena.add_free_entity(player)
             frame.pos, frame.euler = pos, euler
+        self._add_sensors()
         self.set_timesteps(control_timestep=self.n_sub_steps * self.timestep,
                            physics_timestep=self.timestep)
         self.segments = self._observation_segments()
@@ -107,6 +108,9 @@ class BansalGame(composer.Task):
     def _attach_props(self) -> None:
         """Attach entities that come before the players in model order (the KickAndDefend ball)."""
 
+    def _add_sensors(self) -> None:
+        """Add the contact sensors the rules read (after the players are attached)."""
+
     @property
     def root_entity(self):
         return self._arena
@@ -119,7 +123,7 @@ class BansalGame(composer.Task):
     def _own_batch(self, physics) -> GameBatch:
         batch = self._batch
         if batch is None or batch.backend.datas[0] is not physics.data.ptr:
-            batch = self._batch = GameBatch(self, LoopBackend([physics]), physics)
+            batch = self._batch = GameBatch(self, LoopBackend([physics]))
         return batch
 
     def initialize_episode(self, physics, random_state):
@@ -130,7 +134,6 @@ class BansalGame(composer.Task):
 
     def after_step(self, physics, random_state):
         batch = self._own_batch(physics)
-        fidelity.update_contact_forces(physics.model.ptr, physics.data.ptr)
         batch.backend.sync()
         batch.advance()
 
@@ -163,7 +166,7 @@ class BansalGame(composer.Task):
     def initial_observation(self, k: int) -> np.ndarray:
         """Player ``k``'s observation in the scene's initial configuration (no reset noise)."""
         scratch = self.compile()
-        batch = GameBatch(self, LoopBackend([scratch]), scratch)
+        batch = GameBatch(self, LoopBackend([scratch]))
         model = scratch.model.ptr
         batch.backend.set_state([0], model.qpos0[None], np.zeros((1, model.nv)))
         batch.record()

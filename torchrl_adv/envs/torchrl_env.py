@@ -4,12 +4,15 @@ One group per player, named by role (``kicker``/``keeper``, ``blocker``/``runner
 ``player_0``/``player_1``). Each group carries ``observation``, ``action``, ``reward`` (goal +
 dense), ``goal_reward``, ``dense_reward`` and ``done``/``terminated``/``truncated``; the root
 carries the same done flags and ``winner`` (index of the winning player, -1 for a tie or while
-the game goes on). A single env object can hold a batch of games (``num_envs``): that amortises
-TorchRL's per-step cost, and ``ParallelEnv`` spreads such batches over processes.
+the game goes on). A single env object holds a batch of games (``num_envs``) on one physics
+backend (:mod:`torchrl_adv.envs.backends`): ``"batch"`` steps them on C threads, ``"loop"`` one
+after the other; that amortises TorchRL's per-step cost, and ``ParallelEnv`` spreads such
+batches over processes.
 """
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -17,7 +20,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from torchrl_adv.envs import checks
-from torchrl_adv.envs.backends import LoopBackend
+from torchrl_adv.envs.backends import LoopBackend, make_backend
 from torchrl_adv.envs.engine import GameBatch
 from torchrl_adv.envs.games import GAMES, game_name
 from torchrl_adv.envs.task import BansalGame
@@ -31,13 +34,18 @@ class BansalEnv(EnvBase):
             (batch size ``[]``) whose physics is ``env.physics``.
         seed: seed of the reset noise (the same seed gives the same episodes).
         device: where output tensors go (the physics always runs on the CPU).
+        backend: ``"batch"`` (``mujoco.batch``, ``nthread`` threads) or ``"loop"`` (one
+            ``MjData`` per game); both give the same numbers to the last bit.
+        nthread: threads of the batch backend (default: 2, or 1 on a one-CPU machine; 0: all
+            CPUs).
         **game_kwargs: passed to the game (``episode_limit``; ``auto_contact`` for Sumo).
     """
 
     batch_locked = True
 
     def __init__(self, game: str, num_envs: int | None = None, *, seed: int | None = None,
-                 device: str | torch.device = "cpu", **game_kwargs):
+                 device: str | torch.device = "cpu", backend: str = "batch",
+                 nthread: int | None = None, **game_kwargs):
         self.game_name = game_name(game)
         n = 1 if num_envs is None else checks.integer(
             "num_envs", num_envs, 1, " (games in the batch; None for one unbatched game)")
@@ -46,8 +54,10 @@ class BansalEnv(EnvBase):
             self.game: BansalGame = GAMES[self.game_name](**game_kwargs)
         except TypeError as err:
             raise TypeError(f"Bad option for {self.game_name}: {err}") from None
-        scenes = [self.game.compile() for _ in range(n)]
-        self.batch = GameBatch(self.game, LoopBackend(scenes), scenes[0])
+        self.batch = GameBatch(self.game, make_backend(backend, self.game.compile, n, nthread))
+        loop = isinstance(self.batch.backend, LoopBackend)
+        self._physics = self.batch.backend.physics if loop else None
+        self._mirrors_physics = not loop
         self.groups = self.game.groups
         self.observation_dims = self.game.observation_dims
         self.action_dims = tuple(p.num_actions for p in self.game.players)
@@ -92,9 +102,27 @@ class BansalEnv(EnvBase):
 
     @property
     def physics(self):
-        """The dm_control ``Physics`` (unbatched env) or the tuple of them (batched env)."""
-        physics = self.batch.backend.physics
-        return physics[0] if self.batch_size == () else tuple(physics)
+        """The dm_control ``Physics`` of the game (unbatched env) or the tuple of them (batched).
+
+        With the loop backend these are the simulations themselves. With the batch backend they
+        are copies, made at the first access and then kept at the batch's state (positions,
+        velocities, controls, ring radius; derived quantities recomputed by ``mj_forward``)
+        after every step and reset: for rendering and inspection.
+        """
+        if self._physics is None:
+            self._physics = [self.game.compile() for _ in range(self._num)]
+            self._update_physics()
+        return self._physics[0] if self.batch_size == () else tuple(self._physics)
+
+    def _update_physics(self) -> None:
+        fields, batch = self.batch.fields, self.batch
+        geom_size = batch.backend.model_field("geom_size")
+        for i, physics in enumerate(self._physics):
+            model, data = physics.model.ptr, physics.data.ptr
+            data.qpos[:], data.qvel[:], data.ctrl[:] = (fields["qpos"][i], fields["qvel"][i],
+                                                        fields["ctrl"][i])
+            model.geom_size[:] = geom_size[i]
+            mujoco.mj_forward(model, data)
 
     # ---- seeding / reset ---------------------------------------------------------------------
     def _set_seed(self, seed: int | None) -> None:
@@ -116,6 +144,8 @@ class BansalEnv(EnvBase):
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         indices = np.flatnonzero(self._reset_mask(tensordict))
         self.batch.reset(indices, [self._rngs[i] for i in indices])
+        if self._mirrors_physics and self._physics is not None:
+            self._update_physics()
         flags = np.zeros(self._num, bool)
         return self._output(flags, flags, with_reward=False)
 
@@ -142,6 +172,8 @@ class BansalEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         batch = self.batch
         batch.step(self.controls(tensordict))
+        if self._mirrors_physics and self._physics is not None:
+            self._update_physics()
         return self._output(batch.done & ~batch.invalid, batch.invalid.copy())
 
     def _output(self, terminated, truncated, with_reward: bool = True) -> TensorDictBase:
@@ -171,7 +203,8 @@ class BansalEnv(EnvBase):
 def make_env(name: str, **overrides) -> BansalEnv:
     """Build a game by name or alias: ``make_env("ysnp", num_envs=8, seed=0)``.
 
-    Overrides: ``num_envs``, ``seed``, ``device``, ``episode_limit`` and, for Sumo,
-    ``auto_contact`` (default ``True``, the paper's variant).
+    Overrides: ``num_envs``, ``seed``, ``device``, ``backend`` (``"batch"``, default, or
+    ``"loop"``), ``nthread``, ``episode_limit`` and, for Sumo, ``auto_contact`` (default
+    ``True``, the paper's variant).
     """
     return BansalEnv(name, **overrides)
