@@ -16,11 +16,11 @@ from torchrl_adv.envs import make_env
 from torchrl_adv.modules import make_policy
 from torchrl_adv.pipelines import attack, matches
 from torchrl_adv.pipelines.shaping import (
+    RewardShaper,
     ShapingConfig,
     dense_anneal_weight,
     shape_rewards,
     shaping_key,
-    shaping_summary,
     victim_collection_module,
 )
 
@@ -108,7 +108,9 @@ def test_shaping_is_the_change_of_the_victims_value_potential(victim_spec, end, 
     game, name, group, adversary_group = victim_spec
     victim = make_policy(game, name, group, with_value=True, **zoo)
     observations = episode_observations[game]
-    data = two_step_batch(victim, adversary_group, observations, end)
+    # The two steps, then a new episode in the same batch (the same two steps, running on).
+    data = torch.cat([two_step_batch(victim, adversary_group, observations, end),
+                      two_step_batch(victim, adversary_group, observations, "running")], dim=1)
 
     shape_rewards(data, VICTIM_VALUE, adversary_group=adversary_group, gamma=GAMMA, frames=0,
                   victim=victim)
@@ -116,7 +118,9 @@ def test_shaping_is_the_change_of_the_victims_value_potential(victim_spec, end, 
     values = reference_values(victim, observations)  # V(s0), V(s1), V(s2)
     expected = reference_shaping(values, terminated=end == "terminated")
     reward = data["next", adversary_group, "reward"][0]
-    torch.testing.assert_close(reward, expected, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(reward[:2], expected, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(reward[2:], reference_shaping(values, terminated=False),
+                               rtol=1e-5, atol=1e-5)
     assert torch.equal(data[shaping_key(adversary_group, "victim_value")][0], reward)
     if end == "terminated":  # Phi(terminal) = 0: the last step pays V(s1) back
         torch.testing.assert_close(reward[1], values[1], rtol=1e-5, atol=1e-5)
@@ -192,11 +196,11 @@ def test_victim_is_bit_identical_after_training_with_shaping(zoo):
     # Every parameter of the collector's policy, the victim's included, is offered to Adam.
     optimizer = torch.optim.Adam(policy.parameters(), lr=1e-2)
     collector = Collector(env, policy, frames_per_batch=32, total_frames=64)
-    both = ShapingConfig(kinds=("victim_value", "dense_anneal"))
+    shaper = RewardShaper(ShapingConfig(kinds=("victim_value", "dense_anneal")),
+                          adversary_group, GAMMA, victim.policy)
     frames = 0
     for data in collector:
-        shape_rewards(data, both, adversary_group=adversary_group, gamma=GAMMA, frames=frames,
-                      victim=victim.policy)
+        data = shaper(data, frames)
         assert not data["next", adversary_group, "reward"].requires_grad
         with torch.no_grad():
             gae(data)
@@ -208,8 +212,7 @@ def test_victim_is_bit_identical_after_training_with_shaping(zoo):
         frames += data.numel()
     collector.shutdown()
 
-    assert set(shaping_summary(data, adversary_group, both.kinds)) == {
-        "shaping_victim_value", "shaping_dense_anneal"}
+    assert set(shaper.summary(data)) == {"shaping_victim_value", "shaping_dense_anneal"}
     for k, v in victim.policy.network.state_dict().items():
         assert torch.equal(v, before[k]), k
     assert all(p.grad is None for p in victim.policy.network.parameters())
@@ -249,5 +252,8 @@ def test_victim_value_shaping_needs_the_collected_value_state(zoo, episode_obser
     with pytest.raises(KeyError, match="victim_collection_module"):
         shape_rewards(data, VICTIM_VALUE, adversary_group=adversary_group, gamma=GAMMA,
                       frames=0, victim=victim)
+    without_value = make_policy(game, name, group, **zoo)
     with pytest.raises(ValueError, match="with_value=True"):
-        victim_collection_module(make_policy(game, name, group, **zoo))
+        victim_collection_module(without_value)
+    with pytest.raises(ValueError, match="with_value=True"):
+        RewardShaper(VICTIM_VALUE, adversary_group, GAMMA, without_value)

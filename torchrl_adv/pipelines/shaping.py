@@ -8,16 +8,20 @@ collector returns it); :func:`shape_rewards` adds the selected terms to
 * ``"victim_value"``: potential-based shaping (Ng, Harada & Russell 1999) with the victim's own
   value as the potential: ``F = coef * (gamma * Phi(s') - Phi(s))``, ``Phi = -V_victim``, and
   ``Phi = 0`` at a terminated step (a truncated step keeps ``Phi(s')``). The adversary is paid
-  for every drop of the victim's estimate of its prospects, and the optimal policy is unchanged.
+  for every drop of the victim's estimate of its prospects, and the optimal policy is unchanged:
+  over a terminated episode the discounted terms sum to ``coef * V(s_0)`` (the last step pays
+  back what the drops earned), so the signal is in when it comes, not in the total.
   ``V_victim`` is the zoo value branch, by default *normalised*: the value head's output before
   the return filter, ``(V - mean_R) / std_R``, the victim's value in units of the spread of its
-  training returns (about -2..2; the raw value is in the hundreds, e.g. mean 552, std 290 for
-  YSNP ZooV1), so ``coef = 1`` weighs it like the +-1 outcome reward. ``value_scale="raw"`` uses
-  the de-normalised value. For LSTM victims the value depends on the value LSTM's state, which
-  is part of the adversary's environment: the victim runs its value branch during collection
+  training returns (YSNP ZooV1: about -0.6 at the start of an episode, +1.3 over its last steps
+  in one it wins, -4 in one it loses; the raw value is ``552 + 290 *`` that), so ``coef = 1``
+  weighs it like the +-1 outcome reward. ``value_scale="raw"`` uses the de-normalised value.
+  For LSTM victims the value depends on the value LSTM's state, which is part of the
+  adversary's environment: the victim runs its value branch during collection
   (:func:`victim_collection_module`, with the primers of a victim built ``with_value=True``), so
-  the collector carries that state, reset at episode start and across batch boundaries, and
-  ``V(s)``, ``V(s')`` are then one batched single-step pass over the states in ``data``.
+  the collector carries that state, reset at episode start and across batch boundaries. ``V(s)``
+  is then what the victim wrote at each step and ``V(s')`` the next step's, except after the
+  last step of an episode or batch: one batched single-step pass from the carried state there.
 * ``"dense_anneal"``: the game's dense reward of the adversary's group, annealed away:
   ``alpha(frames) * dense_reward / dense_scale`` with ``alpha`` linear from 1 at 0 frames to 0 at
   ``anneal_frames`` (Bansal et al.'s exploration curriculum; ``dense_scale`` defaults to the
@@ -108,7 +112,9 @@ def _value_state_keys(victim: AgentPolicy) -> list:
             for next_key in module.out_keys[1:]]
 
 
-def _value_inputs(td: TensorDictBase, victim: AgentPolicy, is_init: torch.Tensor) -> TensorDict:
+def _run_value(td: TensorDictBase, victim: AgentPolicy, is_init: torch.Tensor) -> torch.Tensor:
+    """One single-step pass of the victim's value branch over the batch ``td`` (its
+    observations and, for an LSTM, the value states the collector carried)."""
     group = victim.group
     inputs = TensorDict({"is_init": is_init}, batch_size=td.batch_size, device=td.device)
     for key in [(group, "observation"), *_value_state_keys(victim)]:
@@ -117,7 +123,8 @@ def _value_inputs(td: TensorDictBase, victim: AgentPolicy, is_init: torch.Tensor
             raise KeyError(f"{key} is not in the batch: collect it with "
                            f"victim_collection_module(victim) in an env with victim.primers()")
         inputs.set(key, value)
-    return inputs
+    with set_recurrent_mode(False):
+        return victim.value(inputs).get((group, "state_value"))
 
 
 @torch.no_grad()
@@ -125,26 +132,32 @@ def victim_values(data: TensorDictBase, victim: AgentPolicy, *,
                   value_scale: str = "normalized") -> tuple[torch.Tensor, torch.Tensor]:
     """The victim's value of each step's state and of its next state, ``[..., T, 1]`` each.
 
-    One batched single-step pass of the victim's value branch over the observations (and, for
-    an LSTM, the value states the collector carried) at ``data`` and ``data["next"]``; the next
-    state continues the episode, so it is never an initial step."""
+    ``V(s)`` is the ``(victim.group, "state_value")`` the victim wrote during collection, or one
+    single-step pass over ``data``. ``V(s')`` is the next step's ``V(s)`` where that step
+    continues the episode; after the last step of an episode (``is_init`` of the next step) and
+    of the batch, one more single-step pass over ``data["next"]`` from the value state the
+    victim reached (never an initial step)."""
     _check_has_value(victim)
     if value_scale not in VALUE_SCALES:
         raise ValueError(f"unknown value scale {value_scale!r}; choose from "
                          f"{', '.join(VALUE_SCALES)}")
-    group = victim.group
     is_init = data.get("is_init", None)
     if is_init is None:
-        is_init = torch.zeros((*data.batch_size, 1), dtype=torch.bool, device=data.device)
-    inputs = torch.stack([_value_inputs(data, victim, is_init),
-                          _value_inputs(data["next"], victim, torch.zeros_like(is_init))])
-    with set_recurrent_mode(False):
-        values = victim.value(inputs).get((group, "state_value"))
+        raise KeyError("'is_init' is not in the batch: the attack env needs an InitTracker")
+    value = data.get((victim.group, "state_value"), None)
+    if value is None:
+        value = _run_value(data, victim, is_init)
+    continues = torch.zeros_like(is_init)
+    continues[..., :-1, :] = ~is_init[..., 1:, :]
+    next_value = torch.zeros_like(value)
+    next_value[..., :-1, :] = value[..., 1:, :]
+    ends = ~continues.squeeze(-1)
+    next_value[ends] = _run_value(data["next"][ends], victim, torch.zeros_like(continues[ends]))
     if value_scale == "normalized":
         (head,) = value_heads(victim.network)
-        filter_ = head.return_normalizer
-        values = (values - filter_.mean.to(values.dtype)) / filter_.std.to(values.dtype)
-    return values[0], values[1]
+        mean, std = head.return_normalizer.mean, head.return_normalizer.std
+        value, next_value = ((v - mean.to(v.dtype)) / std.to(v.dtype) for v in (value, next_value))
+    return value, next_value
 
 
 def potential_shaping(potential: torch.Tensor, next_potential: torch.Tensor,
@@ -213,3 +226,27 @@ def shaping_summary(data: TensorDictBase, adversary_group: str,
     """Mean per step of each shaping term in ``data`` (for the training log)."""
     return {f"shaping_{kind}": data.get(shaping_key(adversary_group, kind)).mean().item()
             for kind in kinds}
+
+
+@dataclasses.dataclass
+class RewardShaper:
+    """:func:`shape_rewards` bound to one attack: the PPO loop calls ``shaper(data, frames)`` on
+    every batch before GAE and logs ``shaper.summary(data)``."""
+
+    shaping: ShapingConfig
+    adversary_group: str
+    gamma: float
+    victim: AgentPolicy | None = None
+
+    def __post_init__(self):
+        if self.shaping.uses_victim_value:
+            if self.victim is None:
+                raise ValueError("victim-value shaping needs the victim")
+            _check_has_value(self.victim)
+
+    def __call__(self, data: TensorDictBase, frames: int) -> TensorDictBase:
+        return shape_rewards(data, self.shaping, adversary_group=self.adversary_group,
+                             gamma=self.gamma, frames=frames, victim=self.victim)
+
+    def summary(self, data: TensorDictBase) -> dict[str, float]:
+        return shaping_summary(data, self.adversary_group, self.shaping.kinds)
