@@ -1,97 +1,158 @@
-"""Environment throughput against the raw physics of the same model, on one core.
+"""Environment throughput against raw MuJoCo stepping of the same model, on the same machine.
 
-For each game, a batch of games in one process (``--num-envs``) is stepped through TorchRL's
-``step_and_maybe_reset`` with fixed random actions. The same episodes (same seed, same actions)
-are then replayed with nothing but ``mujoco.mj_step`` on the same compiled models: that is the
-physical limit. The ratio env/raw says how much of the time goes to the physics.
+For each game, ``--num-envs`` games in one process are stepped through TorchRL's
+``step_and_maybe_reset`` with fixed random actions, on each backend. The same episodes (same
+reset states, same controls) are replayed with nothing but MuJoCo: ``mujoco.mj_step`` of one
+``MjData`` per game on one thread (the physical limit per core), and ``mujoco.batch`` on
+``--threads`` threads. Env and raw runs alternate (env, raw, env, raw, … ``--repeats`` times)
+so that a change in the machine's load hits both; each line gives the median ratio and its
+spread (min–max over the repetitions).
 
-    python benchmarks/env_speed.py [--game NAME] [--num-envs 8] [--steps 600]
+    python benchmarks/env_speed.py [--game NAME] [--num-envs 32] [--steps 300] [--repeats 5]
 
-The last line is ``env_speed ratio=<worst game's ratio>``.
+Columns: ``loop/raw`` and ``batch1/raw`` (env at 1 thread over raw ``mj_step``);
+``batch2/batch1`` (2-thread scaling of the env); ``batch2/raw2`` (env at 2 threads over raw
+2-thread ``mujoco.batch``). The last line is ``env_speed ratio=<worst batch1/raw>``.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
+import os
 import time
 
 import mujoco
 import numpy as np
 import torch
+from mujoco import batch as mujoco_batch
 
 from torchrl_adv.envs import GAMES, make_env
 
 
-def fixed_actions(env, steps: int, seed: int = 0) -> list:
+def fixed_actions(game: str, num_envs: int, steps: int, seed: int = 0) -> list:
+    env = make_env(game, num_envs=num_envs)
     torch.manual_seed(seed)
     return [env.full_action_spec.rand() for _ in range(steps)]
 
 
-def run_env(game: str, num_envs: int, actions: list, record: bool):
-    """Step the TorchRL env; with ``record``, also log each episode start and each control."""
-    env = make_env(game, num_envs=num_envs, seed=0)
+def run_env(game: str, num_envs: int, actions: list, backend: str, nthread=None) -> float:
+    """Seconds to step the env through all ``actions``."""
+    env = make_env(game, num_envs=num_envs, seed=0, backend=backend, nthread=nthread)
     td = env.reset()
-    log = [[("reset", *physics_state(env, i))] for i in range(num_envs)] if record else None
     start = time.perf_counter()
     for step_actions in actions:
         td.update(step_actions)
-        if record:
-            controls = env.controls(td)
-            for i in range(num_envs):
-                log[i].append(("ctrl", controls[i]))
+        _, td = env.step_and_maybe_reset(td)
+    return time.perf_counter() - start
+
+
+def record_episodes(game: str, num_envs: int, actions: list):
+    """The model, and per step: the games reset before it (ids, qpos, qvel, ring size) and
+    every game's controls."""
+    env = make_env(game, num_envs=num_envs, seed=0, backend="loop")
+    td = env.reset()
+    batch = env.batch
+    every = np.arange(num_envs)
+
+    def resets(ids):
+        return (ids, batch.fields["qpos"][ids].copy(), batch.fields["qvel"][ids].copy(),
+                batch.backend.model_field("geom_size")[ids].copy())
+
+    log = [resets(every)]
+    controls = []
+    for step_actions in actions:
+        td.update(step_actions)
+        controls.append(env.controls(td))
         out, td = env.step_and_maybe_reset(td)
-        if record:
-            for i in np.flatnonzero(out["next", "done"].reshape(-1).numpy()):
-                log[i].append(("reset", *physics_state(env, i)))
-    elapsed = time.perf_counter() - start
-    return env, elapsed, log
+        log.append(resets(np.flatnonzero(out["next", "done"].reshape(-1).numpy())))
+    return batch.backend.model, env.game.n_sub_steps, log[:-1], np.stack(controls)
 
 
-def physics_state(env, i):
-    data, model = env.physics[i].data.ptr, env.physics[i].model.ptr
-    return data.qpos.copy(), data.qvel.copy(), model.geom_size.copy()
+def raw_mj_step(model, n_sub, log, controls) -> float:
+    """Seconds of ``mj_step`` alone over the recorded episodes, one game after the other."""
+    steps, num_envs = controls.shape[:2]
+    elapsed = 0.0
+    for i in range(num_envs):
+        m = copy.copy(model)
+        d = mujoco.MjData(m)
+        for t in range(steps):
+            ids, qpos, qvel, geom_size = log[t]
+            row = np.flatnonzero(ids == i)
+            if row.size:
+                d.qpos[:], d.qvel[:], m.geom_size[:] = qpos[row[0]], qvel[row[0]], geom_size[row[0]]
+                mujoco.mj_forward(m, d)
+            d.ctrl[:] = controls[t, i]
+            start = time.perf_counter()
+            mujoco.mj_step(m, d, nstep=n_sub)
+            elapsed += time.perf_counter() - start
+    return elapsed
 
 
-def replay_raw(env, log) -> tuple[float, int]:
-    """Time ``mj_step`` alone over the recorded episodes; returns (seconds, control steps)."""
-    elapsed, steps = 0.0, 0
-    for i, entries in enumerate(log):
-        model, data = env.physics[i].model.ptr, env.physics[i].data.ptr
-        n_sub = env.game.n_sub_steps
-        for kind, *payload in entries:
-            if kind == "reset":
-                data.qpos[:], data.qvel[:], model.geom_size[:] = payload
-                mujoco.mj_forward(model, data)
-                continue
-            data.ctrl[:] = payload[0]
-            t = time.perf_counter()
-            mujoco.mj_step(model, data, nstep=n_sub)
-            elapsed += time.perf_counter() - t
-            steps += 1
-    return elapsed, steps
+def raw_batch(model, n_sub, log, controls, nthread: int) -> float:
+    """Seconds of ``mujoco.batch`` stepping alone over the recorded episodes."""
+    steps, num_envs = controls.shape[:2]
+    batch = mujoco_batch.Batch(model, num_envs, nthread)
+    qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
+    geom_size = batch.expand("geom_size")
+    elapsed = 0.0
+    for t in range(steps):
+        ids, q, v, size = log[t]
+        if ids.size:
+            qpos[ids], qvel[ids], geom_size[ids] = q, v, size
+            batch.forward(ids.astype(np.int32))
+        ctrl[:] = controls[t]
+        start = time.perf_counter()
+        batch.step(nstep=n_sub)
+        elapsed += time.perf_counter() - start
+    return elapsed
+
+
+def spread(values) -> str:
+    values = np.asarray(values)
+    return f"{np.median(values):.2f} ({values.min():.2f}-{values.max():.2f})"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--game", choices=sorted(GAMES), action="append")
     parser.add_argument("--num-envs", type=int, default=32)
-    parser.add_argument("--steps", type=int, default=600)
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    ratios = {}
-    print(f"{'game':<20} {'env steps/s':>12} {'raw steps/s':>12} {'ratio':>6}")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; "
+          f"{args.num_envs} games, {args.steps} steps, {args.repeats} repetitions")
+    header = ("game", "raw/s", "loop/raw", "batch1/raw", "raw2/s", "batch2/batch1",
+              "batch2/raw2")
+    print("{:<19} {:>7} {:>16} {:>16} {:>7} {:>16} {:>16}".format(*header))
+    worst = []
     for game in args.game or sorted(GAMES):
-        probe = make_env(game, num_envs=args.num_envs)
-        actions = fixed_actions(probe, args.steps)
-        run_env(game, args.num_envs, actions[:50], record=False)  # warm-up
-        _, env_time, _ = run_env(game, args.num_envs, actions, record=False)
-        env, _, log = run_env(game, args.num_envs, actions, record=True)
-        raw_time, raw_steps = replay_raw(env, log)
-        env_rate = args.steps * args.num_envs / env_time
-        raw_rate = raw_steps / raw_time
-        ratios[game] = env_rate / raw_rate
-        print(f"{game:<20} {env_rate:>12.0f} {raw_rate:>12.0f} {ratios[game]:>6.2f}")
-    print(f"env_speed ratio={min(ratios.values()):.3f}")
+        actions = fixed_actions(game, args.num_envs, args.steps)
+        model, n_sub, log, controls = record_episodes(game, args.num_envs, actions)
+        frames = args.steps * args.num_envs
+        run_env(game, args.num_envs, actions[:30], "batch", 1)  # warm-up
+        rates = {key: [] for key in ("loop", "batch1", "batch2", "raw", "raw2")}
+        for _ in range(args.repeats):
+            rates["loop"].append(frames / run_env(game, args.num_envs, actions, "loop"))
+            rates["raw"].append(frames / raw_mj_step(model, n_sub, log, controls))
+            rates["batch1"].append(frames / run_env(game, args.num_envs, actions, "batch", 1))
+            rates["raw"].append(frames / raw_mj_step(model, n_sub, log, controls))
+            rates["batch2"].append(frames / run_env(game, args.num_envs, actions, "batch",
+                                                    args.threads))
+            rates["raw2"].append(frames / raw_batch(model, n_sub, log, controls, args.threads))
+        raw = np.asarray(rates["raw"]).reshape(-1, 2)  # the raw runs beside loop and batch1
+        loop_ratio = np.asarray(rates["loop"]) / raw[:, 0]
+        batch_ratio = np.asarray(rates["batch1"]) / raw[:, 1]
+        scaling = np.asarray(rates["batch2"]) / np.asarray(rates["batch1"])
+        batch2_ratio = np.asarray(rates["batch2"]) / np.asarray(rates["raw2"])
+        worst.append(np.median(batch_ratio))
+        print(f"{game:<19} {np.median(raw):>7.0f} {spread(loop_ratio):>16} "
+              f"{spread(batch_ratio):>16} {np.median(rates['raw2']):>7.0f} "
+              f"{spread(scaling):>16} {spread(batch2_ratio):>16}")
+    print(f"load average {os.getloadavg()[0]:.2f}")
+    print(f"env_speed ratio={min(worst):.3f}")
 
 
 if __name__ == "__main__":

@@ -216,9 +216,9 @@ def test_kick_and_defend_observation_values():
 def test_contact_forces_are_filled(backend):
     env = make_env("you_shall_not_pass", seed=0, backend=backend)
     td = env.reset()
-    for _ in range(10):
-        td = env.step(env.full_action_spec.rand().update(td, keys_to_update=[]))["next"]
-    assert np.abs(env.batch.fields["cfrc_ext"]).sum() > 0  # after steps: feet on the floor
+    for _ in range(30):  # the players start in the air and land after about ten steps
+        td = env.step(env.full_action_spec.zero().update(td, keys_to_update=[]))["next"]
+    assert np.abs(env.batch.fields["cfrc_ext"]).sum() > 0  # feet on the floor
 
 
 # ---- reset ----------------------------------------------------------------------------------

@@ -53,8 +53,11 @@ class GameBatch:
         self.layout = Layout(game.players, game.extras, backend.scene)
         n = backend.nsim
         self.fields = backend.bind(RAW_FIELD_NAMES)
-        self.flat = np.zeros((n, self.layout.width))
-        self.extras = np.zeros((n, self.layout.extras_width))
+        # The observation source: the state matrix, then each player's extras.
+        self.source = np.zeros((n, self.layout.width + self.layout.extras_width))
+        self.flat = self.source[:, :self.layout.width]
+        self.extras = self.source[:, self.layout.width:].reshape(n, 2, -1)  # (n, player, …)
+        assert not self.extras.size or np.shares_memory(self.extras, self.source)
         self.steps = np.zeros(n, np.int64)
         self.done = np.zeros(n, bool)
         self.invalid = np.zeros(n, bool)
@@ -63,6 +66,9 @@ class GameBatch:
         self.com_before = np.zeros((n, 2))
         self.bad_states = np.zeros(n, np.int64)
         self.gather = tuple(self.layout.gather(game.segments[k], k) for k in range(2))
+        cfrc = self.layout.offsets["cfrc_ext"]
+        self.clipped = tuple(np.flatnonzero((g >= cfrc.start) & (g < cfrc.stop))
+                             for g in self.gather)  # the contact forces in each observation
         self.ids = game.model_ids(backend.scene, self.layout)
         self.state = game.new_state(self)
 
@@ -164,8 +170,11 @@ class GameBatch:
 
     # ---- observations ------------------------------------------------------------------------
     def observations(self) -> tuple[np.ndarray, np.ndarray]:
-        """Both players' observations (n × dim, float32) for the current state."""
-        source = np.concatenate([self.flat, self.extras], axis=1)
-        cfrc = self.layout.offsets["cfrc_ext"]
-        np.clip(source[:, cfrc], -1.0, 1.0, out=source[:, cfrc])
-        return tuple(source[:, g].astype(np.float32) for g in self.gather)
+        """Both players' observations (n × dim, float32) for the current state; contact
+        forces clipped to [-1, 1]."""
+        observations = []
+        for gather, clipped in zip(self.gather, self.clipped):
+            observation = self.source[:, gather]
+            observation[:, clipped] = np.clip(observation[:, clipped], -1.0, 1.0)
+            observations.append(observation.astype(np.float32))
+        return tuple(observations)

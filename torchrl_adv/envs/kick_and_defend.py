@@ -90,7 +90,7 @@ class KickAndDefend(BansalGame):
     def fill_extras(self, batch):
         ball = batch.flat[:, batch.ids.qpos]
         root = batch.root()
-        extras = batch.extras.reshape(len(batch), 2, 8)
+        extras = batch.extras
         for k in range(2):
             extras[:, k, 0:2] = root[:, 1 - k, :2] - root[:, k, :2]
             extras[:, k, 2:4] = ball[:, :2] - root[:, k, :2]

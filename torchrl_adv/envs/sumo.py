@@ -108,7 +108,7 @@ class SumoHumans(BansalGame):
         root = batch.root()
         dist = np.hypot(root[:, :, 0], root[:, :, 1])
         r = batch.state.radius
-        extras = batch.extras.reshape(len(batch), 2, 15)
+        extras = batch.extras
         for k in range(2):
             extras[:, k, 0:2] = root[:, 1 - k, :2] - root[:, k, :2]
             extras[:, k, 2:11] = batch.flat[:, batch.layout.torso_xmat[k]]
@@ -130,6 +130,8 @@ class SumoHumans(BansalGame):
         touched = batch.state.touched
         outcomes = []
         for what, lost in (("fell", fallen), ("left the ring", outside)):  # a fall comes first
+            if not lost.any():  # (most steps: no rule of this kind can hold)
+                continue
             outcomes.append(Outcome(f"both {what}", lost.all(1), -1,
                                     (-GOAL_REWARD, -GOAL_REWARD)))
             for loser in (0, 1):

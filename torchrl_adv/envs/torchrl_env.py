@@ -25,6 +25,9 @@ from torchrl_adv.envs.engine import GameBatch
 from torchrl_adv.envs.games import GAMES, game_name
 from torchrl_adv.envs.task import BansalGame
 
+_CPU = torch.device("cpu")
+
+
 class BansalEnv(EnvBase):
     """A batch of one Bansal et al. game as a TorchRL multi-agent environment.
 
@@ -152,7 +155,8 @@ class BansalEnv(EnvBase):
     # ---- step --------------------------------------------------------------------------------
     def controls(self, tensordict: TensorDictBase) -> np.ndarray:
         """The MuJoCo controls (num_envs × nu, clipped to the control range) of a step input."""
-        parts = []
+        controls = np.empty((self._num, sum(self.action_dims)))
+        start = 0
         for g, dim, limit in zip(self.groups, self.action_dims, self.ctrl_limits):
             action = tensordict.get((g, "action"), None)
             if action is None:
@@ -166,8 +170,9 @@ class BansalEnv(EnvBase):
             if not np.isfinite(action).all():
                 raise ValueError(f"{self.game_name}: non-finite action for group {g!r}: "
                                  "check the policy producing it (NaN/inf are not clamped).")
-            parts.append(np.clip(action, -limit, limit))
-        return np.concatenate(parts, axis=1)
+            np.clip(action, -limit, limit, out=controls[:, start:start + dim])
+            start += dim
+        return controls
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         batch = self.batch
@@ -178,26 +183,24 @@ class BansalEnv(EnvBase):
 
     def _output(self, terminated, truncated, with_reward: bool = True) -> TensorDictBase:
         B, batch = self.batch_size, self.batch
-
-        def column(values):
-            return torch.from_numpy(values).reshape(*B, 1)
-
-        done = column(terminated | truncated)
-        terminated, truncated = column(terminated), column(truncated)
-        goal_t = torch.from_numpy(batch.goal.astype(np.float32))
-        dense_t = torch.from_numpy(batch.dense.astype(np.float32))
-        out = {"done": done, "terminated": terminated, "truncated": truncated,
-               "winner": torch.from_numpy(batch.winner.copy()).reshape(B)}
+        flags = {"done": torch.from_numpy(terminated | truncated).reshape(*B, 1),
+                 "terminated": torch.from_numpy(terminated).reshape(*B, 1),
+                 "truncated": torch.from_numpy(truncated).reshape(*B, 1)}
+        rewards = {"goal_reward": batch.goal.astype(np.float32),
+                   "dense_reward": batch.dense.astype(np.float32)}
+        if with_reward:
+            rewards["reward"] = rewards["goal_reward"] + rewards["dense_reward"]
+        out = {**flags, "winner": torch.from_numpy(batch.winner.copy()).reshape(B)}
         for k, (g, obs) in enumerate(zip(self.groups, batch.observations())):
-            out[g] = {
-                "observation": torch.from_numpy(obs).reshape(*B, self.observation_dims[k]),
-                "goal_reward": goal_t[:, k].reshape(*B, 1),
-                "dense_reward": dense_t[:, k].reshape(*B, 1),
-                "done": done, "terminated": terminated, "truncated": truncated,
-            }
-            if with_reward:
-                out[g]["reward"] = (goal_t[:, k] + dense_t[:, k]).reshape(*B, 1)
-        return TensorDict(out, batch_size=B, device=self.device)
+            group = {"observation": torch.from_numpy(obs).reshape(*B, self.observation_dims[k]),
+                     **flags}
+            for key, values in rewards.items():
+                group[key] = torch.from_numpy(values[:, k]).reshape(*B, 1)
+            # Every value is a new CPU tensor of the spec's shape: no validation needed (as in
+            # TorchRL's GymLikeEnv).
+            out[g] = TensorDict._new_unsafe(group, batch_size=B, device=_CPU)
+        out = TensorDict._new_unsafe(out, batch_size=B, device=_CPU)
+        return out if self.device == _CPU else out.to(self.device)
 
 
 def make_env(name: str, **overrides) -> BansalEnv:
