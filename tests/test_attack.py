@@ -78,8 +78,9 @@ def test_attack_cli_runs_and_resumes(tmp_path, zoo_root):
     # Killed after logging a batch but before checkpointing it: the resumed run logs it once.
     with (out / "metrics.csv").open("a") as f:
         f.write("768" + "," * (len(rows[0]) - 1) + "\n")
-    subprocess.run(command[:3] + ["attack.total_frames=768"] + command[4:] + ["resume=true"],
-                   cwd=REPO, check=True, capture_output=True)
+    longer = [a for a in command if not a.startswith("attack.total_frames=")]
+    subprocess.run([*longer, "attack.total_frames=768", "resume=true"], cwd=REPO, check=True,
+                   capture_output=True)
     with (out / "metrics.csv").open() as f:
         assert [int(float(r["frames"])) for r in csv.DictReader(f)] == [256, 512, 768]
 

@@ -89,6 +89,7 @@ def run(cfg) -> dict:
 
     runs.check_settings(cfg, "attack")
     zoo = dict(cfg.zoo)
+    torch.manual_seed(int(cfg.seed))
     init_from = str(cfg.init_from) if cfg.get("init_from") else None
     with runs.usage_errors():
         game = game_name(cfg.env.name)
@@ -103,7 +104,6 @@ def run(cfg) -> dict:
     with runs.claim(cfg, "attack", runs.run_identity(cfg, players)) as run:
         if run.finished is not None:
             return run.finished
-        torch.manual_seed(int(cfg.seed))
         game_kwargs = dict(cfg.env.game)
         make = functools.partial(make_attack_env, game, victim, adversary_group,
                                  num_envs=int(cfg.env.num_envs), seed=int(cfg.seed),

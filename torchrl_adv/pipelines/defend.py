@@ -90,21 +90,23 @@ def run(cfg) -> dict:
     runs.check_settings(cfg, "defend")
     d = cfg.defence
     zoo = dict(cfg.zoo)
+    torch.manual_seed(int(cfg.seed))
     with runs.usage_errors():
         game = game_name(cfg.env.name)
         victim_group, opponent_group = roles(game, cfg.get("victim_group"))
         victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
                                         trainable=True, with_value=True)
-        # Every player is resolved now, the evaluation's zoo opponent too (also in single mode).
-        adversary, zoo_opponent = (matches.resolve_player(game, str(name), opponent_group,
-                                                          zoo=zoo)
-                                   for name in (d.adversary, d.zoo_opponent))
+        adversary = matches.resolve_player(game, str(d.adversary), opponent_group, zoo=zoo)
+        # The evaluation's zoo opponent is resolved now in single mode too, without drawing
+        # from the seeded generator (which a single-mode run does not use for it).
+        with torch.random.fork_rng(enabled=d.mode != "dual"):
+            zoo_opponent = matches.resolve_player(game, str(d.zoo_opponent), opponent_group,
+                                                  zoo=zoo)
     players = {"victim": victim.name, "defence.adversary": adversary.name,
                "defence.zoo_opponent": zoo_opponent.name}
     with runs.claim(cfg, "defend", runs.run_identity(cfg, players)) as run:
         if run.finished is not None:
             return run.finished
-        torch.manual_seed(int(cfg.seed))
         if d.reward == "sparse" and run.checkpoint is None:
             reset_return_filter(victim.policy.network)  # values on the ±1 scale of the outcome
         opponents = [adversary]
