@@ -183,6 +183,7 @@ class BansalEnv(EnvBase):
 
     def _output(self, terminated, truncated, with_reward: bool = True) -> TensorDictBase:
         B, batch = self.batch_size, self.batch
+        here = self.device if self.device is None or self.device == _CPU else _CPU
         flags = {"done": torch.from_numpy(terminated | truncated).reshape(*B, 1),
                  "terminated": torch.from_numpy(terminated).reshape(*B, 1),
                  "truncated": torch.from_numpy(truncated).reshape(*B, 1)}
@@ -198,9 +199,9 @@ class BansalEnv(EnvBase):
                 group[key] = torch.from_numpy(values[:, k]).reshape(*B, 1)
             # Every value is a new CPU tensor of the spec's shape: no validation needed (as in
             # TorchRL's GymLikeEnv).
-            out[g] = TensorDict._new_unsafe(group, batch_size=B, device=_CPU)
-        out = TensorDict._new_unsafe(out, batch_size=B, device=_CPU)
-        return out if self.device == _CPU else out.to(self.device)
+            out[g] = TensorDict._new_unsafe(group, batch_size=B, device=here)
+        out = TensorDict._new_unsafe(out, batch_size=B, device=here)
+        return out if here is self.device else out.to(self.device)
 
 
 def make_env(name: str, **overrides) -> BansalEnv:
