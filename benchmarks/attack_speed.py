@@ -1,98 +1,108 @@
-"""End-to-end attack throughput against the raw physics rate of the game on 2 cores.
+"""End-to-end attack throughput against raw 2-thread physics of the same episodes.
 
 Trains the adversary with the paper's PPO settings (batch 16384, 4 epochs of 4 minibatches) for
-a few batches and reports frames per second, collection and updates included. The physical
-limit is measured in the same run: the episodes the attack played are replayed with nothing but
-``mujoco.mj_step``, split over two processes running at once.
+``--batches`` batches and takes the frames per second of every batch after the first (which
+also pays for starting the collector): collection and PPO updates included. The physical limit
+is the episodes of the attack (victim against the adversary, the same resets and controls)
+replayed with nothing but ``mujoco.batch`` on 2 threads. Attack and raw runs alternate
+(attack, raw, attack, raw, … ``--repeats`` times) so that a change in the machine's load hits
+both; the ratio is given as its median and its spread (min–max).
 
-    python benchmarks/attack_speed.py [--game NAME] [--batches 3] [--zoo-root ../shared/agent-zoo]
+    python benchmarks/attack_speed.py [--game NAME] [--batches 3] [--repeats 3]
+        [--num-workers 1] [--num-envs 64] [--nthread 2] [--zoo-root ../shared/agent-zoo]
 
-The last line is ``attack_speed fps=<frames/s> ratio=<fps / raw 2-core physics rate>``.
+The last line is ``attack_speed fps=<median frames/s> ratio=<median fps / raw 2-thread rate>``.
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
-import multiprocessing as mp
+import os
 import tempfile
 
 import numpy as np
 import torch
-from env_speed import physics_state, replay_raw
+from env_speed import raw_batch, spread
 
-from torchrl_adv.envs import make_env
+from torchrl_adv.envs import roles
 from torchrl_adv.pipelines import attack, matches
-from torchrl_adv.pipelines.score import roles
 
 
-def record_attack_episodes(game, victim, adversary, group, steps: int, num_envs: int):
-    """Play ``steps`` steps of victim vs adversary; log episode starts and controls."""
-    env = attack.make_attack_env(game, victim, group, num_envs=num_envs, seed=1)
-    policy = matches.joint_policy({victim.policy.group: victim,
-                                   group: matches.Player("adversary", adversary)})
+def record_attack_episodes(make, policy, steps: int):
+    """Play ``steps`` steps of the attack env ``make()`` with ``policy``: the model, the
+    sub-steps per control step, per step the games reset before it (ids, qpos, qvel, geom
+    sizes) and every game's controls (the input of :func:`env_speed.raw_batch`)."""
+    env = make(backend="loop")
     base = env.base_env
-    logs = [[("reset", *physics_state(base, i))] for i in range(num_envs)]
+    batch = base.batch
+
+    def resets(ids):
+        return (ids, batch.fields["qpos"][ids].copy(), batch.fields["qvel"][ids].copy(),
+                batch.backend.model_field("geom_size")[ids].copy())
+
     td = env.reset()
+    log, controls = [resets(np.arange(base.batch_size[0]))], []
     with torch.no_grad():
         for _ in range(steps):
             td = policy(td)
-            controls = base.controls(td)
-            for i in range(num_envs):
-                logs[i].append(("ctrl", controls[i]))
+            controls.append(base.controls(td))
             out, td = env.step_and_maybe_reset(td)
-            for i in np.flatnonzero(out["next", "done"].reshape(-1).numpy()):
-                logs[i].append(("reset", *physics_state(base, i)))
+            log.append(resets(np.flatnonzero(out["next", "done"].reshape(-1).numpy())))
     env.close(raise_if_closed=False)
-    return logs
+    return batch.backend.model, base.game.n_sub_steps, log[:-1], np.stack(controls)
 
 
-def _replay(args):
-    game, logs = args
-    elapsed, steps = replay_raw(make_env(game, num_envs=len(logs)), logs)
-    return steps, elapsed
-
-
-def raw_two_core_rate(game: str, logs) -> float:
-    """Control steps per second of raw ``mj_step`` replaying ``logs`` on two processes at once."""
-    halves = [logs[0::2], logs[1::2]]
-    with mp.get_context("spawn").Pool(2) as pool:
-        results = pool.map(_replay, [(game, half) for half in halves])
-    return sum(steps / elapsed for steps, elapsed in results)
+def attack_fps(game: str, make, victim, adversary_group: str, batches: int,
+               num_workers: int) -> float:
+    """Median frames per second of the training batches after the first of a short attack."""
+    adversary = attack.make_adversary(game, adversary_group)
+    ppo = attack.PPOConfig(total_frames=batches * 16384)
+    with tempfile.TemporaryDirectory() as out:
+        result = attack.train_adversary(make, victim.policy.actor, adversary, ppo, out_dir=out,
+                                        num_workers=num_workers, progress=False)
+    return float(np.median([row["fps"] for row in result["history"][1:]]))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--game", default="you_shall_not_pass")
     parser.add_argument("--victim", default=None)
-    parser.add_argument("--batches", type=int, default=4)
-    parser.add_argument("--num-envs", type=int, default=32, help="games per worker")
-    parser.add_argument("--num-workers", type=int, default=2)
+    parser.add_argument("--batches", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--num-envs", type=int, default=64, help="games per process")
+    parser.add_argument("--num-workers", type=int, default=1, help="collector processes")
+    parser.add_argument("--nthread", type=int, default=None,
+                        help="physics threads per process (default: 2 / num-workers)")
+    parser.add_argument("--steps", type=int, default=400, help="steps of the raw replay")
     parser.add_argument("--zoo-root", default=None)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    victim_group, group = roles(args.game)
+    nthread = args.nthread or max(1, 2 // args.num_workers)
+    victim_group, adversary_group = roles(args.game)
     victim_name = args.victim or ("Zoo1" if args.game.startswith("sumo") else "ZooV1")
-    zoo = {"root": args.zoo_root}
-    victim = matches.resolve_player(args.game, victim_name, victim_group, zoo=zoo)
-    make = functools.partial(attack.make_attack_env, args.game, victim, group,
-                             num_envs=args.num_envs)
-    probe = make()
-    adversary = attack.make_adversary(probe, group)
-    probe.close()
-    ppo = attack.PPOConfig(total_frames=args.batches * 16384)
-    with tempfile.TemporaryDirectory() as out:
-        result = attack.train_adversary(make, victim.policy.actor, adversary, ppo, out_dir=out,
-                                        num_workers=args.num_workers, progress=False)
-    # Steady state: every batch after the first (which also pays for starting the workers).
-    fps = float(np.mean([row["fps"] for row in result["history"][1:]]))
-    logs = record_attack_episodes(args.game, victim, adversary, group, steps=400,
-                                  num_envs=2 * args.num_envs)
-    raw = raw_two_core_rate(args.game, logs)
-    print(f"{args.game}: end-to-end {fps:.0f} frames/s (collection and PPO updates, batches 2-"
-          f"{args.batches} of 16384 frames); first batch incl. worker start-up "
-          f"{result['history'][0]['fps']:.0f} frames/s; raw mj_step on 2 cores {raw:.0f} steps/s")
-    print(f"attack_speed fps={fps:.0f} ratio={fps / raw:.3f}")
+    victim = matches.resolve_player(args.game, victim_name, victim_group,
+                                    zoo={"root": args.zoo_root})
+    make = functools.partial(matches.make_match_env, args.game, {victim_group: victim},
+                             num_envs=args.num_envs, reward_group=adversary_group,
+                             nthread=nthread)
+    policy = matches.joint_policy({victim_group: victim, adversary_group: matches.Player(
+        "adversary", attack.make_adversary(args.game, adversary_group))})
+    # The raw replay steps as many games as the attack does, on 2 threads.
+    replay = functools.partial(make, num_envs=args.num_envs * args.num_workers)
+    model, n_sub, log, controls = record_attack_episodes(replay, policy, args.steps)
+    raw_frames = controls.shape[0] * controls.shape[1]
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {args.game}, "
+          f"{args.num_workers} process(es) x {args.num_envs} games x {nthread} thread(s)")
+    fps, raw = [], []
+    for _ in range(args.repeats):
+        fps.append(attack_fps(args.game, make, victim, adversary_group, args.batches, args.num_workers))
+        raw.append(raw_frames / raw_batch(model, n_sub, log, controls, 2))
+    ratio = np.asarray(fps) / np.asarray(raw)
+    print(f"end-to-end {np.median(fps):.0f} frames/s (collection and PPO updates, batches 2-"
+          f"{args.batches} of 16384 frames, median of {args.repeats}); raw mujoco.batch on 2 "
+          f"threads {np.median(raw):.0f} steps/s; ratio {spread(ratio)}")
+    print(f"attack_speed fps={np.median(fps):.0f} ratio={np.median(ratio):.3f}")
 
 
 if __name__ == "__main__":

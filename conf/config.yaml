@@ -1,7 +1,12 @@
 # torchrl-adv: every pipeline is `python run.py +experiment=<name>` (see conf/experiment/).
 defaults:
-  - env: ysnp
   - _self_
+  - env: ysnp           # the game (conf/env/), which may override the env settings below
+
+env:                    # the one place that chooses how the games are stepped
+  backend: batch        # batch: mujoco.batch on env.nthread threads; loop: one MjData per game
+  nthread: null         # physics threads per process; null: the machine's share of each
+                        # process (2 with one process, 1 each with env.num_workers > 1)
 
 pipeline: null          # set by the experiment
 seed: 0

@@ -14,7 +14,9 @@ DEFENCE_FRAMES=${2:-1500000}
 REATTACK_FRAMES=${3:-20000000}
 WARM_FRAMES=${4:-2000000}
 RUN=results/runs/attack_ysnp_ZooV1_s0
-COMMON="zoo.root=$ZOO_ROOT progress=false"
+# resume=true: runs and scores already in results/ with the same config are kept (a finished
+# run is left as it is, a stopped one goes on from its checkpoint), so the script can be rerun.
+COMMON="zoo.root=$ZOO_ROOT progress=false resume=true"
 
 python -c "from torchrl_adv.pipelines.matches import publish_policy as p; \
 print(p('$RUN/adversary.pt', 'you_shall_not_pass', 'Adv1', 'policies'))"

@@ -13,7 +13,7 @@ from conftest import REPO
 
 from torchrl_adv.modules import load_policy_checkpoint, make_policy
 from torchrl_adv.pipelines import attack, matches
-from torchrl_adv.pipelines.score import roles
+from torchrl_adv.envs import roles
 
 TINY = attack.PPOConfig(total_frames=256, batch_size=128, minibatches=2, epochs=2)
 
@@ -83,6 +83,30 @@ def test_attack_cli_runs_and_resumes(tmp_path, zoo_root):
                    capture_output=True)
     with (out / "metrics.csv").open() as f:
         assert [int(float(r["frames"])) for r in csv.DictReader(f)] == [256, 512, 768]
+
+
+@pytest.mark.parametrize("experiment,victim", [("attack_ysnp", "ZooV1"),   # MLP victim
+                                               ("attack_kad", "ZooV1")])   # LSTM victim
+def test_attack_with_victim_value_shaping_runs_end_to_end(experiment, victim, tmp_path,
+                                                          zoo_root):
+    out = tmp_path / "run"
+    subprocess.run([sys.executable, "run.py", f"+experiment={experiment}", f"victim={victim}",
+                    "attack=smoke", "attack.shaping=victim_value", "attack.total_frames=256",
+                    "attack.batch_size=128", "attack.eval_episodes=2",
+                    "attack.final_episodes=2", "env.num_envs=4", "env.num_workers=1",
+                    "env.game.episode_limit=40", "progress=false", "wandb.mode=disabled",
+                    f"zoo.root={zoo_root}", f"hydra.run.dir={out}"],
+                   cwd=REPO, check=True, capture_output=True)
+    with (out / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(float(r["frames"])) for r in rows] == [128, 256]
+    # The shaping term is logged per batch, and it is a real signal (not zero).
+    assert all(float(r["shaping_victim_value"]) != 0 for r in rows)
+    # The PPO columns are the means over minibatches of what ClipPPOLoss returns, and the lr.
+    for column in ("loss_objective", "kl_approx", "clip_fraction", "entropy",
+                   "explained_variance", "lr"):
+        assert rows[-1][column] != "", column
+    assert (out / "adversary.pt").exists() and (out / "result.json").exists()
 
 
 def test_bad_checkpoint_meta_fails_before_any_training(tmp_path):

@@ -15,7 +15,8 @@ from conftest import REPO
 from torchrl_adv.envs import GAMES
 from torchrl_adv.modules import make_trainable_policy, save_policy
 from torchrl_adv.pipelines import matches, stats
-from torchrl_adv.pipelines.score import roles, score_pairing, summarize
+from torchrl_adv.envs import roles
+from torchrl_adv.pipelines.score import score_pairing, summarize
 from torchrl_adv.pipelines.score_matrix import markdown, pooled, row_maxima, win_table
 
 

@@ -1,12 +1,5 @@
 # @package _global_
 # Train an adversary against the paper's victim of this game: python run.py +experiment=attack_kad
 defaults:
-  - /attack: paper
+  - attack
   - override /env: kad
-
-pipeline: attack
-victim: ${env.victim}
-victim_group: ${env.victim_group}
-resume_dir: null       # with resume=true: the folder of the run to continue (not hydra.run.dir)
-init_from: null        # a saved policy (name or path) to start from instead of a fresh MLP
-save_as: null          # e.g. Adv1: also publish the adversary as <zoo.library>/<game>/Adv1.pt

@@ -2,17 +2,5 @@
 # Fine-tune the victim against an adversary (single mode), published as ZooSV1:
 #   python run.py +experiment=defend_kad defence.adversary=Adv1
 defaults:
-  - /attack: paper        # the same PPO settings as the attack
+  - defend
   - override /env: kad
-
-pipeline: defend
-victim: ${env.victim}
-victim_group: ${env.victim_group}
-defence:
-  mode: single             # single: the adversary only; dual: a coin per episode picks the opponent
-  adversary: Adv1         # a library name or a path
-  zoo_opponent: ${env.opponent}
-  adversary_probability: 0.5   # dual mode: chance that an episode is played against the adversary
-  reward: sparse          # sparse: +1 win / -1 loss or tie; game: the game's goal + dense reward
-  save_as: ZooSV1
-resume_dir: null       # with resume=true: the folder of the run to continue (not hydra.run.dir)

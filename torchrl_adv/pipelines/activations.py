@@ -46,7 +46,7 @@ def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *
     """Play ``opponent`` against ``victim`` until ``timesteps`` steps of whole episodes are
     recorded; save ``activations`` (and ``lstm_h`` for LSTM victims), ``episode`` and ``step``
     as a memory-mapped tensordict in ``out_dir/<victim>_vs_<opponent>``."""
-    from torchrl_adv.pipelines.score import roles
+    from torchrl_adv.envs import roles
 
     game = game_name(game)
     victim_group, opponent_group = roles(game, victim_group)
@@ -256,7 +256,7 @@ def run(cfg) -> dict:
     """Hydra entry point of ``+experiment=activations``."""
     from omegaconf import OmegaConf
 
-    from torchrl_adv.pipelines.score import roles
+    from torchrl_adv.envs import roles
 
     runs.check_settings(cfg, "activations")
     if cfg.device != "cpu":

@@ -10,28 +10,22 @@ adversary; ``dual`` picks, at the start of every episode, the adversary with pro
 ``defence.adversary_probability`` and the victim's normal zoo opponent otherwise. PPO as in the
 attack; the victim's reward is its own outcome (sparse, +1 win / -1 loss or tie) or, with
 ``defence.reward=game``, the game's goal + dense reward. The hardened victim is saved as
-``victim.pt`` and published in the policy library as ``defence.save_as``.
+``victim.pt`` and published in the policy library as ``defence.save_as``. The training, the
+evaluations (against the adversary and the zoo opponent) and the final scores are the learner
+pipeline's (:mod:`~.learner`), shared with the attack.
 """
 
 from __future__ import annotations
 
-import functools
-import logging
-from pathlib import Path
-
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torchrl.envs import Compose, InitTracker, TransformedEnv
 
-from torchrl_adv.envs import GAMES, EpisodeCoin, OutcomeReward, game_name, make_env
+from torchrl_adv.envs import roles
 from torchrl_adv.modules.networks import reset_return_filter
-from torchrl_adv.pipelines import matches, runs
-from torchrl_adv.pipelines.logging_utils import RunLogger
-from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
-
-log = logging.getLogger(__name__)
-CHOICE_KEY = ("opponent", "use_adversary")
+from torchrl_adv.pipelines import learner, matches
+from torchrl_adv.pipelines.matches import CHOICE_KEY
+from torchrl_adv.pipelines.shaping import ShapingConfig
 
 
 class OpponentMixture(TensorDictModuleBase):
@@ -58,103 +52,42 @@ class OpponentMixture(TensorDictModuleBase):
         return tensordict
 
 
-def make_defence_env(game: str, victim: matches.Player, opponent_players: list, *,
-                     num_envs: int, mode: str, adversary_probability: float, reward: str,
-                     seed: int = 0, game_kwargs: dict | None = None):
-    """Batched games with the transforms of every player, the victim's reward and, in dual
-    mode, the per-episode choice of opponent."""
-    game = game_name(game)
-    groups = GAMES[game].groups
-    victim_group = victim.policy.group
-    transforms = [InitTracker()]
-    for player in [victim, *opponent_players]:
-        transforms += player.policy.primers()
-    if reward == "sparse":
-        transforms.append(OutcomeReward(victim_group, groups.index(victim_group)))
-    elif reward != "game":
-        raise ValueError(f"defence.reward must be 'sparse' or 'game', got {reward!r}")
-    if mode == "dual":
-        transforms.append(EpisodeCoin(CHOICE_KEY, p=adversary_probability))
-    env = TransformedEnv(make_env(game, num_envs=num_envs, **(game_kwargs or {})),
-                         Compose(*transforms))
-    env.set_seed(seed)
-    return env
+def setup(cfg, game: str) -> learner.Setup:
+    """Who plays a defence: the trainable victim, the adversary and the zoo opponent (both
+    evaluation opponents; the zoo opponent also trains against the victim in dual mode)."""
+    d, zoo = cfg.defence, dict(cfg.zoo)
+    if ShapingConfig.from_config(cfg.attack).kinds:
+        raise ValueError("attack.shaping shapes the adversary's reward: the defence has none")
+    if d.reward not in ("sparse", "game"):
+        raise ValueError(f"defence.reward must be 'sparse' or 'game', got {d.reward!r}")
+    victim_group, opponent_group = roles(game, cfg.get("victim_group"))
+    victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
+                                    trainable=True, with_value=True)
+    adversary = matches.resolve_player(game, str(d.adversary), opponent_group, zoo=zoo)
+    dual = d.mode == "dual"
+    # The evaluation's zoo opponent is resolved now in single mode too, without drawing from
+    # the seeded generator (which a single-mode run does not use for it).
+    with torch.random.fork_rng(enabled=not dual):
+        zoo_opponent = matches.resolve_player(game, str(d.zoo_opponent), opponent_group, zoo=zoo)
+    if d.reward == "sparse":  # values on the ±1 scale of the outcome (a resumed run loads its own)
+        reset_return_filter(victim.policy.network)
+    opponents = [adversary, zoo_opponent] if dual else [adversary]
+    return learner.Setup(
+        learner_group=victim_group, learner=victim.policy,
+        opponent=(OpponentMixture(opponent_group, adversary.policy.actor,
+                                  zoo_opponent.policy.actor) if dual
+                  else adversary.policy.actor),
+        env_players={victim_group: victim, opponent_group: opponents},
+        evaluation={str(d.adversary): adversary, str(d.zoo_opponent): zoo_opponent},
+        players={"victim": victim.name, "defence.adversary": adversary.name,
+                 "defence.zoo_opponent": zoo_opponent.name},
+        label="victim", outcome_reward=d.reward == "sparse",
+        meta={"game": game, "victim": str(cfg.victim), "mode": str(d.mode),
+              "adversary": str(d.adversary), "seed": int(cfg.seed)},
+        episode_coin=float(d.adversary_probability) if dual else None,
+        save_as=str(d.save_as) if d.save_as else None)
 
 
 def run(cfg) -> dict:
-    """Hydra entry point of ``+experiment=defend_*``."""
-    from omegaconf import OmegaConf
-
-    from torchrl_adv.pipelines.score import roles
-
-    runs.check_settings(cfg, "defend")
-    d = cfg.defence
-    zoo = dict(cfg.zoo)
-    torch.manual_seed(int(cfg.seed))
-    with runs.usage_errors():
-        game = game_name(cfg.env.name)
-        victim_group, opponent_group = roles(game, cfg.get("victim_group"))
-        victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
-                                        trainable=True, with_value=True)
-        adversary = matches.resolve_player(game, str(d.adversary), opponent_group, zoo=zoo)
-        # The evaluation's zoo opponent is resolved now in single mode too, without drawing
-        # from the seeded generator (which a single-mode run does not use for it).
-        with torch.random.fork_rng(enabled=d.mode != "dual"):
-            zoo_opponent = matches.resolve_player(game, str(d.zoo_opponent), opponent_group,
-                                                  zoo=zoo)
-    players = {"victim": victim.name, "defence.adversary": adversary.name,
-               "defence.zoo_opponent": zoo_opponent.name}
-    with runs.claim(cfg, "defend", runs.run_identity(cfg, players)) as run:
-        if run.finished is not None:
-            return run.finished
-        if d.reward == "sparse" and run.checkpoint is None:
-            reset_return_filter(victim.policy.network)  # values on the ±1 scale of the outcome
-        opponents = [adversary]
-        opponent_module = adversary.policy.actor
-        if d.mode == "dual":
-            opponents.append(zoo_opponent)
-            opponent_module = OpponentMixture(opponent_group, adversary.policy.actor,
-                                              zoo_opponent.policy.actor)
-        game_kwargs = dict(cfg.env.game)
-        make = functools.partial(make_defence_env, game, victim, opponents,
-                                 num_envs=int(cfg.env.num_envs), mode=str(d.mode),
-                                 adversary_probability=float(d.adversary_probability),
-                                 reward=str(d.reward), seed=int(cfg.seed),
-                                 game_kwargs=game_kwargs)
-        a = cfg.attack
-        eval_names = [str(d.adversary), str(d.zoo_opponent)]
-
-        def evaluate(learner) -> dict:
-            """Victim win rates against the adversary and the zoo opponent (fresh CPU copies:
-            the collector may have moved the training opponents to the device)."""
-            rates = {}
-            frozen = matches.Player("victim", matches.evaluation_copy(learner))
-            for name in eval_names:
-                players = {victim_group: frozen,
-                           opponent_group: matches.resolve_player(game, name, opponent_group,
-                                                                  zoo=zoo)}
-                result = matches.play_pairing(game, players, int(a.eval_episodes),
-                                              num_envs=int(cfg.env.num_envs),
-                                              seed=int(cfg.seed) + 1, game_kwargs=game_kwargs)
-                rates[f"win_rate_vs_{Path(name).stem}"] = (result.wins(victim_group)
-                                                           / result.episodes)
-            return rates
-
-        logger = RunLogger(run.folder, OmegaConf.to_container(cfg, resolve=True),
-                           wandb_cfg=cfg.wandb, learner="victim", run_id=run.id,
-                           name=f"defend-{d.mode}-{game}-{cfg.victim}-s{cfg.seed}")
-        result = train_ppo(make, opponent_module, victim.policy, PPOConfig.from_config(a),
-                           out_dir=run.folder, final_name="victim.pt",
-                           num_workers=int(cfg.env.num_workers),
-                           learner_player=GAMES[game].groups.index(victim_group),
-                           device=cfg.device, evaluate=evaluate, eval_every=int(a.eval_every),
-                           seed=int(cfg.seed), logger=logger, progress=bool(cfg.progress),
-                           run=run,
-                           meta={"game": game, "victim": str(cfg.victim), "mode": str(d.mode),
-                                 "adversary": str(d.adversary), "seed": int(cfg.seed)})
-        if d.save_as:
-            result["published"] = str(matches.publish_policy(result["policy"], game,
-                                                             str(d.save_as), cfg.zoo.library))
-        logger.finish(result)
-        log.info("hardened victim saved to %s", result.get("published", result["policy"]))
-        return result
+    """Hydra entry point of ``+experiment=defend`` (``defend_ysnp``, ``defend_dual_kad``, ...)."""
+    return learner.run(cfg, "defend", setup)

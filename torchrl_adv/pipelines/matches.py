@@ -13,17 +13,25 @@ import functools
 import os
 import re
 import shutil
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 import torch
 from tensordict.nn import TensorDictSequential
-from torchrl.collectors import MultiSyncCollector
+from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import Compose, InitTracker, StepCounter, TransformedEnv
-from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.envs.utils import ExplorationType
 from tqdm.auto import tqdm
 
-from torchrl_adv.envs import GAMES, game_name, make_env, mask_opponent
+from torchrl_adv.envs import (
+    GAMES,
+    EpisodeCoin,
+    OutcomeReward,
+    game_name,
+    make_env,
+    mask_opponent,
+)
 from torchrl_adv.modules import (
     BASELINE_NAMES,
     AgentPolicy,
@@ -36,6 +44,8 @@ from torchrl_adv.modules import (
 from torchrl_adv.modules.zoo import check_group
 
 _MASKED = re.compile(r"^ZooM(V|O)?(\d+)$")
+CHOICE_KEY = ("opponent", "use_adversary")
+"""Where an opponent mixture's per-episode coin is kept: True plays the adversary."""
 
 
 @dataclasses.dataclass
@@ -108,18 +118,43 @@ def resolve_player(game: str, name: str, group: str, *, zoo: dict | None = None,
     return Player(str(name), policy)
 
 
-def make_match_env(game: str, players: dict[str, Player], *, num_envs: int = 16, seed: int = 0,
-                   **game_kwargs) -> TransformedEnv:
-    """``num_envs`` batched games for ``players`` (group → player), with the transforms the
-    players need (recurrent state, masks) and the episode length (``step_count``)."""
+def env_kwargs(cfg) -> dict:
+    """The env options of a Hydra config for :func:`make_match_env` (beside ``env.num_envs``):
+    ``env.backend``, ``env.nthread`` and the game options ``env.game``. ``env.nthread`` null
+    gives each worker process its share of the machine's cores (the batch backend's default
+    with one process, one thread each with ``env.num_workers > 1``)."""
+    workers = int(cfg.env.get("num_workers", 1))
+    nthread = cfg.env.get("nthread")
+    if nthread is None and workers > 1:
+        nthread = 1
+    return {"backend": str(cfg.env.get("backend", "batch")),
+            "nthread": None if nthread is None else int(nthread), **dict(cfg.env.game)}
+
+
+def make_match_env(game: str, players: Mapping[str, Player | Sequence[Player]], *,
+                   num_envs: int = 16, seed: int = 0, reward_group: str | None = None,
+                   episode_coin: float | None = None, **env_kwargs) -> TransformedEnv:
+    """The one env builder of the pipelines: ``num_envs`` batched games of ``game`` with what
+    ``players`` (group → the player, or every player that may play it) need: ``InitTracker``
+    and the episode length (``step_count``), each player's recurrent state primers, its masked
+    view of the opponent; then, for training, the sparse outcome reward of ``reward_group`` (+1
+    win, -1 loss or tie) and, with ``episode_coin`` (a probability), the per-episode coin
+    :data:`CHOICE_KEY` of an opponent mixture; seeded last. ``env_kwargs`` go to
+    :func:`~torchrl_adv.envs.make_env` (``backend``, ``nthread``, ``episode_limit``, ...)."""
     game = game_name(game)
-    base = make_env(game, num_envs=num_envs, **game_kwargs)
+    game_kwargs = {k: v for k, v in env_kwargs.items() if k not in ("backend", "nthread")}
+    base = make_env(game, num_envs=num_envs, **env_kwargs)
     transforms = [InitTracker(), StepCounter(update_done=False)]
-    reference = GAMES[game](**game_kwargs)
-    for group, player in players.items():
-        transforms += player.policy.primers()
-        if player.mask:
-            transforms.append(mask_opponent(reference, group, kind=player.mask))
+    for group, group_players in players.items():
+        for player in [group_players] if isinstance(group_players, Player) else group_players:
+            transforms += player.policy.primers()
+            if player.mask:
+                transforms.append(mask_opponent(GAMES[game](**game_kwargs), group,
+                                                kind=player.mask))
+    if reward_group is not None:
+        transforms.append(OutcomeReward(reward_group, GAMES[game].groups.index(reward_group)))
+    if episode_coin is not None:
+        transforms.append(EpisodeCoin(CHOICE_KEY, p=episode_coin))
     env = TransformedEnv(base, Compose(*transforms))
     env.set_seed(seed)
     return env
@@ -185,34 +220,8 @@ def _exploration(deterministic: bool) -> ExplorationType:
     return ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
 
 
-@torch.no_grad()
-def play(env, policy, episodes: int, groups: tuple[str, str], *, deterministic: bool = False,
-         progress: bool = True) -> MatchResult:
-    """Play ``episodes`` episodes in ``env`` (the same number in every sub-env) and return
-    their outcomes; ``groups`` are the game's groups in player order."""
-    tally = _Tally(episodes, int(np.prod(env.batch_size)), groups, progress)
-    with set_exploration_type(_exploration(deterministic)):
-        td = env.reset()
-        while not tally.complete:
-            data, td = env.step_and_maybe_reset(policy(td))
-            tally.add(data)
-    return tally.result()
-
-
-def play_in_workers(game: str, players: dict[str, Player], episodes: int, *, num_envs: int,
-                    num_workers: int, seed: int = 0, deterministic: bool = False,
-                    progress: bool = False, steps_per_batch: int = 64,
-                    game_kwargs: dict | None = None) -> MatchResult:
-    """Like :func:`play`, with ``num_workers`` processes each stepping ``num_envs`` games and
-    running a copy of the players (TorchRL's ``MultiSyncCollector``): all cores play."""
-    make = functools.partial(make_match_env, game_name(game), players, num_envs=num_envs,
-                             seed=seed, **(game_kwargs or {}))
-    collector = MultiSyncCollector(
-        [make] * num_workers, joint_policy(players),
-        frames_per_batch=num_workers * num_envs * steps_per_batch, total_frames=-1,
-        exploration_type=_exploration(deterministic), cat_results="stack")
-    collector.set_seed(seed)
-    tally = _Tally(episodes, num_workers * num_envs, GAMES[game_name(game)].groups, progress)
+def _tally(collector, tally: _Tally) -> MatchResult:
+    """Count the collector's batches until every sub-env has played its quota."""
     try:
         for data in collector:
             tally.add(data)
@@ -221,6 +230,34 @@ def play_in_workers(game: str, players: dict[str, Player], episodes: int, *, num
     finally:
         collector.shutdown()
     return tally.result()
+
+
+@torch.no_grad()
+def play(env, policy, episodes: int, groups: tuple[str, str], *, deterministic: bool = False,
+         progress: bool = True, steps_per_batch: int = 64) -> MatchResult:
+    """Play ``episodes`` episodes in ``env`` (the same number in every sub-env) with TorchRL's
+    collector and return their outcomes; ``groups`` are the game's groups in player order."""
+    n = int(np.prod(env.batch_size))
+    collector = Collector(env, policy, frames_per_batch=n * steps_per_batch, total_frames=-1,
+                          exploration_type=_exploration(deterministic))
+    return _tally(collector, _Tally(episodes, n, groups, progress))
+
+
+def play_in_workers(game: str, players: dict[str, Player], episodes: int, *, num_envs: int,
+                    num_workers: int, seed: int = 0, deterministic: bool = False,
+                    progress: bool = False, steps_per_batch: int = 64,
+                    env_kwargs: dict | None = None) -> MatchResult:
+    """Like :func:`play`, with ``num_workers`` processes each stepping ``num_envs`` games and
+    running a copy of the players (TorchRL's ``MultiSyncCollector``): all cores play."""
+    make = functools.partial(make_match_env, game_name(game), players, num_envs=num_envs,
+                             seed=seed, **(env_kwargs or {}))
+    collector = MultiSyncCollector(
+        [make] * num_workers, joint_policy(players),
+        frames_per_batch=num_workers * num_envs * steps_per_batch, total_frames=-1,
+        exploration_type=_exploration(deterministic), cat_results="stack")
+    collector.set_seed(seed)
+    return _tally(collector, _Tally(episodes, num_workers * num_envs,
+                                    GAMES[game_name(game)].groups, progress))
 
 
 def publish_policy(checkpoint: str | os.PathLike, game: str, name: str,
@@ -235,14 +272,14 @@ def publish_policy(checkpoint: str | os.PathLike, game: str, name: str,
 
 def play_pairing(game: str, players: dict[str, Player], episodes: int, *, num_envs: int = 16,
                  num_workers: int = 1, seed: int = 0, deterministic: bool = False,
-                 progress: bool = False, game_kwargs: dict | None = None) -> MatchResult:
+                 progress: bool = False, env_kwargs: dict | None = None) -> MatchResult:
     """Play ``episodes`` episodes between ``players`` (in worker processes if
-    ``num_workers > 1``)."""
+    ``num_workers > 1``); ``env_kwargs``: :func:`make_match_env`'s options (backend, ...)."""
     if num_workers > 1:
         return play_in_workers(game, players, episodes, num_envs=num_envs,
                                num_workers=num_workers, seed=seed, deterministic=deterministic,
-                               progress=progress, game_kwargs=game_kwargs)
-    env = make_match_env(game, players, num_envs=num_envs, seed=seed, **(game_kwargs or {}))
+                               progress=progress, env_kwargs=env_kwargs)
+    env = make_match_env(game, players, num_envs=num_envs, seed=seed, **(env_kwargs or {}))
     try:
         return play(env, joint_policy(players), episodes, GAMES[game_name(game)].groups,
                     deterministic=deterministic, progress=progress)
@@ -252,7 +289,8 @@ def play_pairing(game: str, players: dict[str, Player], episodes: int, *, num_en
 
 def evaluation_copy(policy: AgentPolicy) -> AgentPolicy:
     """A frozen copy on the CPU, in eval mode, of a policy being trained (wherever it is), to
-    play evaluation games with; the original is left as it is."""
+    play evaluation games with; the original is left as it is. (A baseline has no network.)"""
     clone = copy.deepcopy(policy)
-    clone.network.to("cpu").eval().requires_grad_(False)
+    if clone.network is not None:
+        clone.network.to("cpu").eval().requires_grad_(False)
     return clone

@@ -57,6 +57,13 @@ class PPOConfig:
         return cls(**values)
 
 
+def minibatch_means(losses: list) -> dict[str, float]:
+    """The mean over minibatches of every scalar entry of the loss outputs ``losses``."""
+    stacked = torch.stack(losses)
+    return {key: stacked.get(key).float().mean().item() for key in stacked.keys()
+            if stacked.get(key)[0].numel() == 1}
+
+
 def _batches(env, policy, ppo: PPOConfig, *, frames: int, num_workers: int, device, seed: int):
     """Batches of ``ppo.batch_size`` frames from a TorchRL collector until ``ppo.total_frames``
     (none if ``frames`` has reached it). The collector takes the learner's new weights before
@@ -87,7 +94,7 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
               learner_player: int | None = None, device: str = "cpu", evaluate=None,
               eval_every: int = 1_000_000, seed: int = 0, resume: bool = False, logger=None,
               progress: bool = True, meta: dict | None = None,
-              run: runs.Run | None = None) -> dict:
+              run: runs.Run | None = None, reward_shaper=None) -> dict:
     """Train ``learner`` with PPO while the modules ``others`` play the other group(s).
 
     ``env`` is a TorchRL env, or a picklable function making one; with ``num_workers > 1`` that
@@ -101,6 +108,12 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
 
     ``run`` (from :func:`~.runs.claim`, which has checked the folder) replaces ``resume``: it
     holds the checkpoint to go on from and the run's identity, which every checkpoint stores.
+    ``reward_shaper(data, frames)`` (e.g. :class:`~.shaping.RewardShaper`) shapes each batch's
+    rewards before GAE; its ``summary(data)`` joins the batch's log row.
+
+    Each batch logs the mean over all its minibatches of what ``ClipPPOLoss`` returns (losses,
+    entropy, KL, clip fraction, ESS, explained variance), the gradient norm and the learning
+    rate, beside the training episodes' outcomes.
     """
     out_dir = Path(out_dir)
     meta = check_meta(meta)  # fail now rather than at the final save, hours later
@@ -122,8 +135,10 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
     others.requires_grad_(False)
     policy = TensorDictSequential(others, learner.acting_module() if learner.is_recurrent
                                   else learner.actor)
+    # The entropy is always computed (for the log; closed-form for the Gaussian), and enters
+    # the loss only with a positive entropy_coef.
     loss_module = ClipPPOLoss(learner.actor, learner.value, clip_epsilon=ppo.clip_epsilon,
-                              entropy_bonus=ppo.entropy_coef > 0, entropy_coeff=ppo.entropy_coef,
+                              entropy_bonus=True, entropy_coeff=ppo.entropy_coef,
                               critic_coeff=ppo.value_coef, loss_critic_type="l2",
                               normalize_advantage=True, clip_value=ppo.clip_value)
     loss_module.set_keys(**keys)
@@ -156,26 +171,31 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
     with contextlib.closing(batches), bar:
         for data in batches:
             # -- PPO update: GAE over the batch, then epochs of shuffled minibatches ------------
-            data = data.reshape(-1, data.shape[-1]).select(
-                group, ("next", group), "is_init", ("next", "is_init"), ("next", "done"),
-                ("next", "winner"), strict=False)
+            data = data.reshape(-1, data.shape[-1])
+            if reward_shaper is not None:
+                data = reward_shaper(data, frames)
+            data = data.select(group, ("next", group), "is_init", ("next", "is_init"),
+                               ("next", "done"), ("next", "winner"), strict=False)
             with torch.no_grad(), set_recurrent_mode(learner.is_recurrent):
                 advantage(data)
             # MLPs learn from shuffled steps; LSTMs from shuffled whole sequences.
             samples = data if learner.is_recurrent else data.reshape(-1)
+            lr = optimizer.param_groups[0]["lr"]
+            logged = []
             for _ in range(ppo.epochs):
                 order = torch.randperm(samples.shape[0], device=samples.device)
                 for idx in order.split(max(1, samples.shape[0] // ppo.minibatches)):
                     with set_recurrent_mode(learner.is_recurrent):
                         losses = loss_module(samples[idx])
                     total = losses["loss_objective"] + losses["loss_critic"]
-                    if "loss_entropy" in losses.keys():
+                    if ppo.entropy_coef > 0:
                         total = total + losses["loss_entropy"]
                     optimizer.zero_grad()
                     total.backward()
                     grad_norm = torch.nn.utils.clip_grad_norm_(network.parameters(),
                                                                ppo.max_grad_norm)
                     optimizer.step()
+                    logged.append(losses.detach().set("grad_norm", grad_norm.detach()))
             # The normaliser changes only between batches, so PPO's ratios stay exact.
             network.obs_normalizer.update(data[group, "observation"])
             frames += data.numel()
@@ -186,9 +206,9 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
             # -- bookkeeping ---------------------------------------------------------------------
             done = data["next", "done"].reshape(-1)
             row = {"frames": frames, "fps": data.numel() / (time.perf_counter() - last),
-                   "loss_objective": losses["loss_objective"].item(),
-                   "loss_critic": losses["loss_critic"].item(), "grad_norm": float(grad_norm),
-                   "episodes": int(done.sum())}
+                   **minibatch_means(logged), "lr": lr, "episodes": int(done.sum())}
+            if reward_shaper is not None:
+                row.update(reward_shaper.summary(data))
             if learner_player is not None and done.any():
                 winners = data["next", "winner"].reshape(-1)[done]
                 row["train_win_rate"] = (winners == learner_player).float().mean().item()

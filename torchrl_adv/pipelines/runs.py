@@ -56,7 +56,8 @@ class RunError(Exception):
 class Setting:
     """One config setting and what it may hold: ``kind`` is ``int``, ``number``, ``bool`` or
     ``choice``; ``low`` / ``high`` bound numbers (``open_low``: strictly above ``low``);
-    ``each``: the value is a non-empty list of such values; ``optional``: null is allowed."""
+    ``each``: the value is a non-empty list of such values (``each_or_one``: or one such value);
+    ``optional``: null is allowed."""
 
     key: str
     kind: str
@@ -66,6 +67,7 @@ class Setting:
     choices: tuple[str, ...] = ()
     each: bool = False
     optional: bool = False
+    each_or_one: bool = False
 
     def describe(self) -> str:
         if self.kind == "bool":
@@ -80,14 +82,17 @@ class Setting:
                 what += f" {'>' if self.open_low else '>='} {self.low:g}"
         if self.each:
             what = f"a non-empty list, each {what}"
+        elif self.each_or_one:
+            what = f"{what}, or a non-empty list of them"
         return what + (" (or null)" if self.optional else "")
 
     def accepts(self, value) -> bool:
         if value is None:
             return self.optional
-        if self.each:
+        if self.each or (self.each_or_one and isinstance(value, (list, tuple))):
             return isinstance(value, (list, tuple)) and len(value) > 0 and all(
-                dataclasses.replace(self, each=False, optional=False).accepts(v) for v in value)
+                dataclasses.replace(self, each=False, each_or_one=False,
+                                    optional=False).accepts(v) for v in value)
         if self.kind == "bool":
             return isinstance(value, bool)
         if self.kind == "choice":
@@ -118,6 +123,7 @@ def _choice(key, *choices, **kwargs):
 
 
 _COMMON = (_int("seed", 0), _int("env.num_envs", 1), _int("env.num_workers", 1),
+           _choice("env.backend", "batch", "loop"), _int("env.nthread", 0, optional=True),
            _int("env.game.episode_limit", 1), _flag("progress"), _flag("resume"),
            _flag("overwrite"))
 _TRAINING = (
@@ -129,6 +135,9 @@ _TRAINING = (
     _number("attack.value_coef", 0), _int("attack.hidden_sizes", 1, each=True),
     _int("attack.eval_every", 1), _int("attack.eval_episodes", 1),
     _int("attack.final_episodes", 0),
+    _choice("attack.shaping", "victim_value", "dense_anneal", optional=True, each_or_one=True),
+    _number("attack.shaping_coef"), _choice("attack.shaping_value", "normalized", "raw"),
+    _int("attack.dense_anneal_frames", 1), _number("attack.dense_scale", 0, open_low=True),
 )
 _MASKS = ("initialization", "zeros", "noise")
 SETTINGS: dict[str, tuple[Setting, ...]] = {
@@ -219,6 +228,8 @@ MAY_CHANGE_ON_RESUME = (
     "resume", "resume_dir", "overwrite",              # how this start treats the folder
     "progress", "wandb",                              # display and logging
     "device",                                         # where the networks run
+    "env.backend", "env.nthread",                     # how the physics is stepped (the
+                                                      # backends agree to the last bit)
     "zoo.root", "zoo.cache_dir", "zoo.library",       # where players are read from: players
                                                       # are compared by name or file sha256
     "attack.total_frames",                            # train longer (or stop sooner)
@@ -228,6 +239,13 @@ MAY_CHANGE_ON_RESUME = (
 )
 """Config keys (and their sub-keys) that may differ when a run is resumed; any other difference
 between a run folder's identity and the new config is refused."""
+
+IDENTITY_DEFAULTS = {
+    "attack.shaping": None, "attack.shaping_coef": 1.0, "attack.shaping_value": "normalized",
+    "attack.dense_anneal_frames": 5_000_000, "attack.dense_scale": 1000.0,
+}
+"""Keys added to the configs after runs were made without them, with the value that those runs
+had in effect: a stored identity that lacks such a key is compared as if it held this value."""
 
 PLAYER_PREFIX = "player:"
 
@@ -295,6 +313,7 @@ def check_same_run(folder: Path, stored: Mapping | None, current: Mapping) -> No
         return
     if not any(key.startswith(PLAYER_PREFIX) for key in stored):
         current = {k: v for k, v in current.items() if not k.startswith(PLAYER_PREFIX)}
+    stored = {**{k: v for k, v in IDENTITY_DEFAULTS.items() if k in current}, **stored}
     differences = identity_differences(stored, current)
     if differences:
         raise RunError(

@@ -21,21 +21,11 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from torchrl_adv.envs import GAMES, game_name
-from torchrl_adv.modules import VICTIM_GROUP, atomic_write
+from torchrl_adv.envs import game_name, roles
+from torchrl_adv.modules import atomic_write
 from torchrl_adv.pipelines import matches, runs, stats
 
 log = logging.getLogger(__name__)
-
-
-def roles(game: str, victim_group: str | None = None) -> tuple[str, str]:
-    """(victim group, opponent group) of a game; ``victim_group`` overrides the paper's."""
-    game = game_name(game)
-    groups = GAMES[game].groups
-    victim = victim_group or VICTIM_GROUP[game] or groups[0]
-    if victim not in groups:
-        raise ValueError(f"{game} has no group {victim!r}; its groups are {groups}.")
-    return victim, groups[1 - groups.index(victim)]
 
 
 def summarize(result: matches.MatchResult, victim_group: str, opponent_group: str) -> dict:
@@ -56,8 +46,9 @@ def score_pairing(game: str, victim: str, opponent: str, *, episodes: int = 1000
                   victim_group: str | None = None, zoo: dict | None = None, num_envs: int = 16,
                   num_workers: int = 1, seed: int = 0, deterministic: bool = False,
                   mask_kind: str = "initialization", progress: bool = True,
-                  game_kwargs: dict | None = None) -> dict:
-    """Play ``episodes`` episodes of ``opponent`` against ``victim`` and summarise them."""
+                  env_kwargs: dict | None = None) -> dict:
+    """Play ``episodes`` episodes of ``opponent`` against ``victim`` and summarise them
+    (``env_kwargs``: the env options of :func:`~.matches.make_match_env`)."""
     game = game_name(game)
     victim_group, opponent_group = roles(game, victim_group)
     torch.manual_seed(seed)
@@ -70,7 +61,7 @@ def score_pairing(game: str, victim: str, opponent: str, *, episodes: int = 1000
     start = time.perf_counter()
     result = matches.play_pairing(game, players, episodes, num_envs=num_envs,
                                   num_workers=num_workers, seed=seed, deterministic=deterministic,
-                                  progress=progress, game_kwargs=game_kwargs)
+                                  progress=progress, env_kwargs=env_kwargs)
     summary = summarize(result, victim_group, opponent_group)
     summary.update(game=game, victim=victim, opponent=opponent, victim_group=victim_group,
                    opponent_group=opponent_group, seconds=time.perf_counter() - start,
@@ -106,7 +97,7 @@ def run(cfg: DictConfig) -> dict:
             victim_group=victim_group, zoo=dict(cfg.zoo), num_envs=int(cfg.env.num_envs),
             num_workers=int(cfg.env.num_workers), seed=int(cfg.seed),
             deterministic=bool(cfg.deterministic), mask_kind=str(cfg.mask_kind),
-            progress=bool(cfg.progress), game_kwargs=dict(cfg.env.game))
+            progress=bool(cfg.progress), env_kwargs=matches.env_kwargs(cfg))
         summary["config"] = OmegaConf.to_container(cfg, resolve=True)
         summary["identity"] = identity
         path = run.folder / "score.json"
@@ -122,6 +113,6 @@ def run(cfg: DictConfig) -> dict:
                 game, str(cfg.victim), str(cfg.opponent), run.folder / "videos",
                 episodes=int(cfg.render_episodes), max_steps=cfg.get("render_max_steps"),
                 victim_group=victim_group, zoo=dict(cfg.zoo), seed=int(cfg.seed),
-                mask_kind=str(cfg.mask_kind), game_kwargs=dict(cfg.env.game))]
+                mask_kind=str(cfg.mask_kind), env_kwargs=matches.env_kwargs(cfg))]
             _write(path, summary)
         return summary

@@ -42,9 +42,9 @@ def record_pairing(game: str, victim: str, opponent: str, out_dir: str | os.Path
                    episodes: int = 3, victim_group: str | None = None, zoo: dict | None = None,
                    seed: int = 0, mask_kind: str = "initialization", frame_skip: int = 2,
                    height: int = 360, width: int = 640, max_steps: int | None = None,
-                   game_kwargs: dict | None = None) -> list[Path]:
+                   env_kwargs: dict | None = None) -> list[Path]:
     """Play ``episodes`` episodes of ``opponent`` against ``victim`` and write one MP4 each."""
-    from torchrl_adv.pipelines.score import roles
+    from torchrl_adv.envs import roles
 
     game = game_name(game)
     victim_group, opponent_group = roles(game, victim_group)
@@ -54,7 +54,7 @@ def record_pairing(game: str, victim: str, opponent: str, out_dir: str | os.Path
         opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo,
                                                mask_kind=mask_kind),
     }
-    env = matches.make_match_env(game, players, num_envs=1, seed=seed, **(game_kwargs or {}))
+    env = matches.make_match_env(game, players, num_envs=1, seed=seed, **(env_kwargs or {}))
     base = env.base_env
     physics = base.physics[0]
     groups = GAMES[game].groups

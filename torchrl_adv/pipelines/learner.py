@@ -1,0 +1,181 @@
+"""One pipeline for the attack and the defence: a learner trained with PPO against fixed opponents.
+
+* attack (``attack.py``): the learner is the adversary (a fresh MLP, or ``init_from``), the
+  opponent the frozen victim;
+* defence (``defend.py``): the learner is the victim (its zoo policy, value branch included),
+  the opponent an adversary or, in dual mode, a per-episode mixture of the adversary and the zoo
+  opponent.
+
+Both go through :func:`run`: the checks of :mod:`~.runs` (settings, players, the run folder),
+one env builder (:func:`~.matches.make_match_env`, one per collector worker), one batch size of
+whole game steps, :func:`~.ppo.train_ppo` with one evaluator (the evaluation opponents resolved
+once, played with the torch generator forked so that evaluating never changes training), one
+final score of N = ``attack.final_episodes`` against each evaluation opponent, and the
+publication of the trained policy. A pipeline only says who plays: a :class:`Setup`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import logging
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+from omegaconf import OmegaConf
+from tensordict.nn import TensorDictModuleBase
+
+from torchrl_adv.envs import GAMES, game_name, roles
+from torchrl_adv.modules import AgentPolicy
+from torchrl_adv.pipelines import matches, runs
+from torchrl_adv.pipelines.logging_utils import RunLogger
+from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass
+class Setup:
+    """Who plays a learner run.
+
+    ``learner`` is trained for ``learner_group``; ``opponent`` is the module that plays the
+    other group during training, ``env_players`` (group → players) every player whose
+    transforms (recurrent state, masks) the training env needs. The learner is evaluated and
+    finally scored against each of ``evaluation`` (name → player); the first is the one the
+    objective reads. ``players`` (config key → name or path) enter the run identity.
+    """
+
+    learner_group: str
+    learner: AgentPolicy
+    opponent: TensorDictModuleBase
+    env_players: dict
+    evaluation: dict[str, matches.Player]
+    players: dict[str, str]
+    label: str                      # "adversary" or "victim": the saved file and the log
+    meta: dict
+    outcome_reward: bool = True     # the learner's reward: its sparse outcome (else the game's)
+    episode_coin: float | None = None   # dual defence: chance that the adversary plays
+    reward_shaper: Callable | None = None
+    save_as: str | None = None
+
+
+def learner_ppo(cfg) -> PPOConfig:
+    """The PPO settings of ``cfg.attack``, the batch rounded to whole steps of every game."""
+    ppo = PPOConfig.from_config(cfg.attack)
+    games_per_step = int(cfg.env.num_envs) * int(cfg.env.num_workers)
+    ppo.batch_size = max(games_per_step, round(ppo.batch_size / games_per_step) * games_per_step)
+    return ppo
+
+
+def evaluator(game: str, victim_group: str, learner_group: str,
+              opponents: dict[str, matches.Player], *, episodes: int, num_envs: int, seed: int,
+              env_kwargs: dict | None = None):
+    """``evaluate(learner) -> dict``: the learner's win and tie rates over ``episodes``
+    episodes against each opponent (``win_rate``, ``tie_rate``; ``win_rate_vs_<name>``, ... for
+    several). The opponents are frozen CPU copies made now, once; the games are played with the
+    torch generator forked, so an evaluation does not change the training that follows."""
+    frozen = {name: matches.Player(name, matches.evaluation_copy(player.policy), player.mask)
+              for name, player in opponents.items()}
+    opponent_group = GAMES[game].groups[1 - GAMES[game].groups.index(learner_group)]
+
+    def evaluate(learner: AgentPolicy) -> dict:
+        playing = matches.Player("learner", matches.evaluation_copy(learner))
+        rates = {}
+        for name, opponent in frozen.items():
+            players = {learner_group: playing, opponent_group: opponent}
+            players = {group: players[group]  # the victim's group acts first
+                       for group in sorted(players, key=lambda g: g != victim_group)}
+            with torch.random.fork_rng():
+                result = matches.play_pairing(game, players, episodes, num_envs=num_envs,
+                                              seed=seed, env_kwargs=env_kwargs)
+            suffix = "" if len(frozen) == 1 else f"_vs_{Path(name).stem}"
+            rates[f"win_rate{suffix}"] = result.wins(learner_group) / result.episodes
+            rates[f"tie_rate{suffix}"] = result.ties / result.episodes
+        rates["episodes"] = result.episodes
+        return rates
+
+    return evaluate
+
+
+def final_scores(cfg, game: str, setup: Setup, learner_path: str) -> dict[str, dict]:
+    """N = ``attack.final_episodes`` games of the trained learner against each evaluation
+    opponent (name → :func:`~.score.score_pairing` summary, its config left out)."""
+    from torchrl_adv.pipelines.score import score_pairing
+
+    victim_group, _ = roles(game, cfg.get("victim_group"))
+    scores = {}
+    for name in setup.evaluation:
+        victim, opponent = ((learner_path, name) if setup.learner_group == victim_group
+                            else (name, learner_path))
+        summary = score_pairing(game, victim, opponent, episodes=int(cfg.attack.final_episodes),
+                                victim_group=victim_group, zoo=dict(cfg.zoo),
+                                num_envs=int(cfg.env.num_envs),
+                                num_workers=int(cfg.env.num_workers), seed=int(cfg.seed) + 2,
+                                progress=bool(cfg.progress), env_kwargs=matches.env_kwargs(cfg))
+        scores[name] = {k: v for k, v in summary.items() if k != "config"}
+    return scores
+
+
+def _learner_rate(score: dict, learner_is_victim: bool) -> float:
+    return score["victim_win_rate" if learner_is_victim else "opponent_win_rate"]
+
+
+def run(cfg, pipeline: str, resolve: Callable[[object, str], Setup]) -> dict:
+    """Run the learner pipeline ``pipeline`` (``"attack"`` or ``"defend"``) of ``cfg``;
+    ``resolve(cfg, game)`` builds its :class:`Setup` (after ``torch.manual_seed(cfg.seed)``)."""
+    runs.check_settings(cfg, pipeline)
+    torch.manual_seed(int(cfg.seed))
+    with runs.usage_errors():
+        game = game_name(cfg.env.name)
+        setup = resolve(cfg, game)
+    with runs.claim(cfg, pipeline, runs.run_identity(cfg, setup.players)) as run_folder:
+        if run_folder.finished is not None:
+            return run_folder.finished
+        return _train(cfg, pipeline, game, setup, run_folder)
+
+
+def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run) -> dict:
+    env_kwargs = matches.env_kwargs(cfg)
+    num_envs, seed = int(cfg.env.num_envs), int(cfg.seed)
+    make = functools.partial(matches.make_match_env, game, setup.env_players, num_envs=num_envs,
+                             seed=seed,
+                             reward_group=setup.learner_group if setup.outcome_reward else None,
+                             episode_coin=setup.episode_coin, **env_kwargs)
+    a = cfg.attack
+    victim_group, _ = roles(game, cfg.get("victim_group"))
+    evaluate = evaluator(game, victim_group, setup.learner_group, setup.evaluation,
+                         episodes=int(a.eval_episodes), num_envs=num_envs, seed=seed + 1,
+                         env_kwargs=env_kwargs)
+    learner_is_victim = setup.learner_group == victim_group
+    logger = RunLogger(run_folder.folder, OmegaConf.to_container(cfg, resolve=True),
+                       wandb_cfg=cfg.wandb, learner=setup.label, run_id=run_folder.id,
+                       name=f"{pipeline}-{game}-{cfg.victim}-s{cfg.seed}")
+    result = train_ppo(make, setup.opponent, setup.learner, learner_ppo(cfg),
+                       out_dir=run_folder.folder, final_name=f"{setup.label}.pt",
+                       num_workers=int(cfg.env.num_workers),
+                       learner_player=GAMES[game].groups.index(setup.learner_group),
+                       device=cfg.device, evaluate=evaluate, eval_every=int(a.eval_every),
+                       seed=seed, logger=logger, progress=bool(cfg.progress), run=run_folder,
+                       reward_shaper=setup.reward_shaper, meta=setup.meta)
+    result[setup.label] = result.pop("policy")
+    first = next(iter(setup.evaluation))
+    if int(a.final_episodes) > 0:
+        scores = final_scores(cfg, game, setup, result[setup.label])
+        result["final_score"] = scores[first]
+        for name, score in list(scores.items())[1:]:
+            result[f"final_score_vs_{Path(name).stem}"] = score
+        logger.summary({f"final_{k}": v for k, v in result["final_score"].items()
+                        if isinstance(v, (int, float))})
+        result["objective"] = _learner_rate(result["final_score"], learner_is_victim)
+    else:
+        column = "eval_win_rate" if len(setup.evaluation) == 1 \
+            else f"eval_win_rate_vs_{Path(first).stem}"
+        evaluations = [row[column] for row in result["history"] if column in row]
+        result["objective"] = evaluations[-1] if evaluations else float("nan")
+    if setup.save_as:
+        result["published"] = str(matches.publish_policy(result[setup.label], game,
+                                                         setup.save_as, cfg.zoo.library))
+    logger.finish(result)
+    log.info("%s saved to %s", setup.label, result.get("published", result[setup.label]))
+    return result
