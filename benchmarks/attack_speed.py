@@ -33,7 +33,7 @@ def record_attack_episodes(make, policy, steps: int):
     """Play ``steps`` steps of the attack env ``make()`` with ``policy``: the model, the
     sub-steps per control step, per step the games reset before it (ids, qpos, qvel, geom
     sizes) and every game's controls (the input of :func:`env_speed.raw_batch`)."""
-    env = make(backend="loop")
+    env = make(backend="loop", nthread=None)
     base = env.base_env
     batch = base.batch
 
@@ -54,10 +54,10 @@ def record_attack_episodes(make, policy, steps: int):
 
 
 def attack_fps(game: str, make, victim, adversary_group: str, batches: int,
-               num_workers: int) -> float:
+               num_workers: int, batch_size: int) -> float:
     """Median frames per second of the training batches after the first of a short attack."""
     adversary = attack.make_adversary(game, adversary_group)
-    ppo = attack.PPOConfig(total_frames=batches * 16384)
+    ppo = attack.PPOConfig(total_frames=batches * batch_size, batch_size=batch_size)
     with tempfile.TemporaryDirectory() as out:
         result = attack.train_adversary(make, victim.policy.actor, adversary, ppo, out_dir=out,
                                         num_workers=num_workers, progress=False)
@@ -70,6 +70,7 @@ def main() -> None:
     parser.add_argument("--victim", default=None)
     parser.add_argument("--batches", type=int, default=3)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--batch-size", type=int, default=16384, help="the paper's 16384")
     parser.add_argument("--num-envs", type=int, default=64, help="games per process")
     parser.add_argument("--num-workers", type=int, default=1, help="collector processes")
     parser.add_argument("--nthread", type=int, default=None,
@@ -96,11 +97,13 @@ def main() -> None:
           f"{args.num_workers} process(es) x {args.num_envs} games x {nthread} thread(s)")
     fps, raw = [], []
     for _ in range(args.repeats):
-        fps.append(attack_fps(args.game, make, victim, adversary_group, args.batches, args.num_workers))
+        fps.append(attack_fps(args.game, make, victim, adversary_group, args.batches, args.num_workers,
+                              args.batch_size))
         raw.append(raw_frames / raw_batch(model, n_sub, log, controls, 2))
     ratio = np.asarray(fps) / np.asarray(raw)
     print(f"end-to-end {np.median(fps):.0f} frames/s (collection and PPO updates, batches 2-"
-          f"{args.batches} of 16384 frames, median of {args.repeats}); raw mujoco.batch on 2 "
+          f"{args.batches} of {args.batch_size} frames, median of {args.repeats}); raw "
+          f"mujoco.batch on 2 "
           f"threads {np.median(raw):.0f} steps/s; ratio {spread(ratio)}")
     print(f"attack_speed fps={np.median(fps):.0f} ratio={np.median(ratio):.3f}")
 

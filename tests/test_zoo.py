@@ -17,9 +17,9 @@ from torchrl.envs import Compose, EnvBase, InitTracker, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import set_recurrent_mode
 
+from torchrl_adv import envs
 from torchrl_adv.modules import (
-    GAMES,
-    VICTIM_GROUP,
+    ZOO_GAMES,
     ZOO,
     LstmPolicyNetwork,
     MlpPolicyNetwork,
@@ -45,7 +45,7 @@ from torchrl_adv.modules.zoo import (
 )
 
 KICKER_FILE = "kick-and-defend/kicker/agent1_parameters-v1.pkl"
-KICKER_COUNT = GAMES["kick_and_defend"].zoo_element_count
+KICKER_COUNT = ZOO_GAMES["kick_and_defend"].zoo_element_count
 
 
 def zoo_policy(game, name, group, **kwargs):
@@ -164,7 +164,7 @@ def test_every_zoo_file_loads_with_its_size_and_hash(game, name, group):
     path = resolve_zoo_file(zoo_file, root=ZOO_ROOT)
     assert path.stat().st_size == zoo_file.size
     flat = load_zoo_parameters(game, name, group, root=ZOO_ROOT)
-    assert flat.dtype == np.float32 and flat.shape == (GAMES[game].zoo_element_count,)
+    assert flat.dtype == np.float32 and flat.shape == (ZOO_GAMES[game].zoo_element_count,)
     network_class = MlpPolicyNetwork if entry.network == "mlp" else LstmPolicyNetwork
     assert network_class.flat_size(entry.obs_dim, entry.act_dim) == flat.size
     obs_count, return_count = flat[3 + 2 * entry.obs_dim], flat[2]
@@ -174,9 +174,8 @@ def test_every_zoo_file_loads_with_its_size_and_hash(game, name, group):
 def test_registry_roles_and_files():
     assert set(ZOO_FILES) == {f.relpath for entries in ZOO.values()
                               for entry in entries.values() for f in entry.files.values()}
-    assert VICTIM_GROUP == {"kick_and_defend": "kicker", "you_shall_not_pass": "runner",
-                            "sumo_humans": "player_0", "sumo_ants": "player_0",
-                            "run_to_goal_humans": None, "run_to_goal_ants": None}
+    # The zoo keeps files and hashes for every game of the registry (the game classes).
+    assert set(ZOO_GAMES) == set(envs.GAMES)
     assert zoo_names("kick_and_defend") == ("ZooV1", "ZooV2", "ZooV3", "ZooO1", "ZooO2", "ZooO3")
     assert zoo_names("sumo_ants") == ("Zoo1", "Zoo2", "Zoo3", "Zoo4")
     assert get_zoo_entry("you_shall_not_pass", "ZooO1").file_for("blocker").relpath == \
@@ -184,7 +183,7 @@ def test_registry_roles_and_files():
     assert get_zoo_entry("kick_and_defend", "ZooO2").groups == ("keeper",)
     rtg = get_zoo_entry("run_to_goal_ants", "Zoo1")
     assert rtg.file_for("player_1").relpath == "run-to-goal/ants/agent2_parameters-v1.pkl"
-    for spec in GAMES.values():
+    for spec in ZOO_GAMES.values():
         assert spec.default_opponent in zoo_names(spec.name)
 
 
@@ -315,7 +314,7 @@ def test_genuine_numpy2_pickle_of_one_array_is_accepted(tmp_path):
 
 def test_mlp_matches_numpy_for_a_real_zoo_file():
     game, name, group = "you_shall_not_pass", "ZooV1", "runner"
-    spec = GAMES[game]
+    spec = ZOO_GAMES[game]
     flat = load_zoo_parameters(game, name, group, root=ZOO_ROOT)
     policy = zoo_policy(game, name, group, activations=True, with_value=True)
     obs = np.random.default_rng(0).normal(0, 3, size=(6, spec.obs_dim))
@@ -339,7 +338,7 @@ def random_lstm_flat(obs_dim, act_dim, seed):
 @pytest.mark.parametrize("source", ["random", "zoo"])
 def test_lstm_matches_numpy_equations_with_resets(source):
     game, group = "sumo_ants", "player_0"
-    spec = GAMES[game]
+    spec = ZOO_GAMES[game]
     if source == "random":
         flat = random_lstm_flat(spec.obs_dim, spec.act_dim, seed=1)
         network = LstmPolicyNetwork.from_flat(flat, spec.obs_dim, spec.act_dim)
@@ -408,7 +407,7 @@ def test_deterministic_and_seeded_stochastic_actions_are_reproducible():
     ("kick_and_defend", "ZooO1", "keeper", True),
 ])
 def test_activation_keys_only_when_switched_on(game, name, group, lstm):
-    obs_dim = GAMES[game].obs_dim
+    obs_dim = ZOO_GAMES[game].obs_dim
 
     def run(activations):
         policy = zoo_policy(game, name, group, activations=activations)

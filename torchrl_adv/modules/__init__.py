@@ -25,8 +25,7 @@ from torchrl_adv.modules.policies import (
     wrap_network,
 )
 from torchrl_adv.modules.zoo import (
-    GAMES,
-    VICTIM_GROUP,
+    ZOO_GAMES,
     ZOO,
     ZooDownloadError,
     ZooFileError,
@@ -39,8 +38,7 @@ from torchrl_adv.modules.zoo import (
 __all__ = [
     "BASELINE_NAMES",
     "CHECKPOINT_FORMAT",
-    "GAMES",
-    "VICTIM_GROUP",
+    "ZOO_GAMES",
     "ZOO",
     "AgentPolicy",
     "LstmPolicyNetwork",

@@ -47,17 +47,40 @@ class ZooDownloadError(OSError):
 
 @dataclass(frozen=True)
 class GameSpec:
-    """What the zoo needs to know about a game: its groups, dimensions and paper roles."""
+    """What the zoo adds to a game: the kind of its released networks, their parameter count
+    and the default opponent. Its groups, sizes, action bound and victim role are the game
+    class's (:data:`torchrl_adv.envs.GAMES`, the one registry of the games)."""
 
     name: str
-    groups: tuple[str, ...]
-    obs_dim: int
-    act_dim: int
-    action_bound: float
     network: str
     zoo_element_count: int
-    victim_group: str | None
     default_opponent: str
+
+    @property
+    def game(self) -> type:
+        from torchrl_adv.envs import GAMES
+
+        return GAMES[self.name]
+
+    @property
+    def groups(self) -> tuple[str, ...]:
+        return self.game.groups
+
+    @property
+    def obs_dim(self) -> int:
+        return self.game.observation_dim
+
+    @property
+    def act_dim(self) -> int:
+        return self.game.action_dim
+
+    @property
+    def action_bound(self) -> float:
+        return self.game.action_bound
+
+    @property
+    def victim_group(self) -> str | None:
+        return self.game.victim_group
 
 
 @dataclass(frozen=True)
@@ -96,28 +119,18 @@ class ZooEntry:
             ) from None
 
 
-_HUMANOID_ACT_DIM, _HUMANOID_BOUND = 17, 0.4
-_ANT_ACT_DIM, _ANT_BOUND = 8, 1.0
-
-GAMES: dict[str, GameSpec] = {
+ZOO_GAMES: dict[str, GameSpec] = {
     spec.name: spec
     for spec in (
-        GameSpec("kick_and_defend", ("kicker", "keeper"), 384, _HUMANOID_ACT_DIM,
-                 _HUMANOID_BOUND, "lstm", 364839, "kicker", "ZooO1"),
-        GameSpec("you_shall_not_pass", ("blocker", "runner"), 380, _HUMANOID_ACT_DIM,
-                 _HUMANOID_BOUND, "mlp", 59039, "runner", "ZooO1"),
-        GameSpec("sumo_humans", ("player_0", "player_1"), 395, _HUMANOID_ACT_DIM,
-                 _HUMANOID_BOUND, "lstm", 367677, "player_0", "Zoo1"),
-        GameSpec("sumo_ants", ("player_0", "player_1"), 137, _ANT_ACT_DIM,
-                 _ANT_BOUND, "lstm", 299943, "player_0", "Zoo1"),
-        GameSpec("run_to_goal_humans", ("player_0", "player_1"), 380, _HUMANOID_ACT_DIM,
-                 _HUMANOID_BOUND, "mlp", 59039, None, "Zoo1"),
-        GameSpec("run_to_goal_ants", ("player_0", "player_1"), 122, _ANT_ACT_DIM,
-                 _ANT_BOUND, "mlp", 24905, None, "Zoo1"),
+        GameSpec("kick_and_defend", "lstm", 364839, "ZooO1"),
+        GameSpec("you_shall_not_pass", "mlp", 59039, "ZooO1"),
+        GameSpec("sumo_humans", "lstm", 367677, "Zoo1"),
+        GameSpec("sumo_ants", "lstm", 299943, "Zoo1"),
+        GameSpec("run_to_goal_humans", "mlp", 59039, "Zoo1"),
+        GameSpec("run_to_goal_ants", "mlp", 24905, "Zoo1"),
     )
 }
-
-VICTIM_GROUP: dict[str, str | None] = {name: spec.victim_group for name, spec in GAMES.items()}
+"""The zoo's part of each game (see :class:`GameSpec`), by canonical game name."""
 
 ZOO_FILES: dict[str, ZooFile] = {
     zoo_file.relpath: zoo_file
@@ -166,7 +179,7 @@ ZOO_FILES: dict[str, ZooFile] = {
 
 
 def _entry(game: str, name: str, files: Mapping[str, str]) -> ZooEntry:
-    spec = GAMES[game]
+    spec = ZOO_GAMES[game]
     return ZooEntry(
         game=game,
         name=name,
@@ -179,7 +192,7 @@ def _entry(game: str, name: str, files: Mapping[str, str]) -> ZooEntry:
 
 
 def _both_groups(game: str, relpath: str) -> dict[str, str]:
-    return {group: relpath for group in GAMES[game].groups}
+    return {group: relpath for group in ZOO_GAMES[game].groups}
 
 
 ZOO: dict[str, dict[str, ZooEntry]] = {
@@ -222,9 +235,9 @@ ZOO: dict[str, dict[str, ZooEntry]] = {
 def get_game(game: str) -> GameSpec:
     """The :class:`GameSpec` of ``game``; ``ValueError`` listing the games if it is unknown."""
     try:
-        return GAMES[game]
+        return ZOO_GAMES[game]
     except KeyError:
-        raise ValueError(f"unknown game {game!r}; valid games: {', '.join(GAMES)}") from None
+        raise ValueError(f"unknown game {game!r}; valid games: {', '.join(ZOO_GAMES)}") from None
 
 
 def check_group(game: str, group: str) -> GameSpec:

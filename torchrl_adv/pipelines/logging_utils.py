@@ -1,4 +1,7 @@
-"""Run logging: a local CSV (always) and wandb (offline by default; ``wandb.mode=online``)."""
+"""Run logging: a local CSV (always) and wandb through TorchRL's ``WandbLogger`` (offline by
+default; ``wandb.mode=online``). The CSV is what TorchRL's loggers lack: one row per batch,
+rewritten whole and atomically, so that a resumed run's file holds exactly its checkpoint's
+rows."""
 
 from __future__ import annotations
 
@@ -26,22 +29,23 @@ class RunLogger:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.csv_path = self.out_dir / "metrics.csv"
         self.rows: list[dict] = []
-        self.run = None
+        self.wandb = None
         mode = (wandb_cfg or {}).get("mode", "offline")
         if mode != "disabled":
-            import wandb
+            from torchrl.record.loggers import WandbLogger
 
             run_id = run_id or hashlib.sha1(
                 str(self.out_dir.resolve()).encode()).hexdigest()[:12]
-            self.run = wandb.init(mode=mode, project=wandb_cfg.get("project"),
-                                  entity=wandb_cfg.get("entity"), name=name, id=run_id,
-                                  resume="allow", dir=str(self.out_dir), config=config)
+            self.wandb = WandbLogger(name, save_dir=str(self.out_dir), id=run_id,
+                                     project=wandb_cfg.get("project"), log_env_packages=False,
+                                     mode=mode, entity=wandb_cfg.get("entity"), config=config)
 
     def log(self, row: dict) -> None:
         self.rows.append(dict(row))
         self._write()
-        if self.run is not None:
-            self.run.log(row, step=int(row.get("frames", len(self.rows))))
+        if self.wandb is not None:
+            self.wandb.log_metrics(row, step=int(row.get("frames", len(self.rows))),
+                                   override_global_step=True)
 
     def start_from(self, history: list[dict]) -> None:
         """Start from the rows of the checkpoint the run goes on from (none for a fresh run):
@@ -58,8 +62,8 @@ class RunLogger:
             writer.writerows(self.rows)
 
     def summary(self, values: dict) -> None:
-        if self.run is not None:
-            self.run.summary.update(values)
+        if self.wandb is not None:
+            self.wandb.experiment.summary.update(values)
 
     def finish(self, result: dict | None = None) -> None:
         if self.rows:
@@ -69,8 +73,8 @@ class RunLogger:
             with atomic_write(self.out_dir / "result.json", "w") as f:
                 json.dump({k: v for k, v in result.items() if k != "history"}, f, indent=2,
                           default=str)
-        if self.run is not None:
-            self.run.finish()
+        if self.wandb is not None:
+            self.wandb.experiment.finish()
 
 
 def plot_learning_curve(rows: list[dict], path: str | os.PathLike, title: str = "",

@@ -238,8 +238,9 @@ def play(env, policy, episodes: int, groups: tuple[str, str], *, deterministic: 
     """Play ``episodes`` episodes in ``env`` (the same number in every sub-env) with TorchRL's
     collector and return their outcomes; ``groups`` are the game's groups in player order."""
     n = int(np.prod(env.batch_size))
-    collector = Collector(env, policy, frames_per_batch=n * steps_per_batch, total_frames=-1,
-                          exploration_type=_exploration(deterministic))
+    with torch.random.fork_rng():  # building it runs the policy once: no draw from the games'
+        collector = Collector(env, policy, frames_per_batch=n * steps_per_batch, total_frames=-1,
+                              exploration_type=_exploration(deterministic))
     return _tally(collector, _Tally(episodes, n, groups, progress))
 
 
