@@ -14,6 +14,8 @@ import sys
 import hydra
 from omegaconf import DictConfig
 
+import torchrl_adv.pipelines  # noqa: F401  (registers the config schema, quiets known noise)
+
 PIPELINES = {
     "score": "torchrl_adv.pipelines.score",
     "attack": "torchrl_adv.pipelines.attack",

@@ -1,4 +1,9 @@
-# PPO as in the paper (appendix A of Gleave et al. 2020).
+# PPO as in the paper (appendix A of Gleave et al. 2020). The schema (every key and its type)
+# is TrainingSettings in torchrl_adv/pipelines/settings.py: a key it lacks is an error.
+defaults:
+  - schema
+  - _self_
+
 total_frames: 20_000_000
 batch_size: 16384
 minibatches: 4

@@ -13,3 +13,5 @@ warnings.filterwarnings("ignore", message=r"Creating \w+ which inherits from Wei
                         category=DeprecationWarning)
 for _name in ("OpenGL.acceleratesupport", "absl"):
     logging.getLogger(_name).setLevel(logging.WARNING)
+
+from torchrl_adv.pipelines import settings  # noqa: E402,F401  (the config schema, registered)

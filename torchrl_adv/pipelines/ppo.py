@@ -8,7 +8,6 @@ victim with it, the defence fine-tunes a victim against fixed opponents. Recurre
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import logging
 import time
 from pathlib import Path
@@ -24,37 +23,9 @@ from tqdm.auto import tqdm
 
 from torchrl_adv.modules import AgentPolicy, check_meta, save_policy
 from torchrl_adv.pipelines import runs
+from torchrl_adv.pipelines.settings import PPOConfig
 
 log = logging.getLogger(__name__)
-
-
-@dataclasses.dataclass
-class PPOConfig:
-    """PPO hyperparameters; the defaults are the paper's (appendix A)."""
-
-    total_frames: int = 20_000_000
-    batch_size: int = 16384
-    minibatches: int = 4
-    epochs: int = 4
-    lr: float = 3e-4
-    anneal_lr: bool = False
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_epsilon: float = 0.2
-    clip_value: bool = True
-    max_grad_norm: float = 0.5
-    entropy_coef: float = 0.0
-    value_coef: float = 0.5
-    hidden_sizes: tuple = (64, 64)
-
-    @classmethod
-    def from_config(cls, cfg) -> PPOConfig:
-        """From a config mapping with (some of) these fields; other keys are ignored."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        values = {k: v for k, v in dict(cfg).items() if k in names}
-        if "hidden_sizes" in values:
-            values["hidden_sizes"] = tuple(values["hidden_sizes"])
-        return cls(**values)
 
 
 def minibatch_means(losses: list) -> dict[str, float]:
