@@ -9,8 +9,10 @@ the INFO lines PyOpenGL and absl (dm_control) log on import.
 import logging
 import warnings
 
-warnings.filterwarnings("ignore", message=r"Creating \w+ which inherits from WeightUpdaterBase",
-                        category=DeprecationWarning)
+with warnings.catch_warnings():  # TorchRL warns as it defines the classes, once, on import
+    warnings.filterwarnings("ignore", message=r"Creating \w+ which inherits from "
+                            "WeightUpdaterBase", category=DeprecationWarning)
+    import torchrl.collectors  # noqa: F401
 for _name in ("OpenGL.acceleratesupport", "absl"):
     logging.getLogger(_name).setLevel(logging.WARNING)
 

@@ -68,20 +68,23 @@ def record_pairing(game: str, victim: str, opponent: str, out_dir: str | os.Path
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     torch.manual_seed(seed)
+    steps = max_steps or base.game.episode_limit  # every episode ends by then
+
+    frames, steps_done = [], [0]
+
+    def film(env, td):  # called by the rollout after every step
+        steps_done[0] += 1
+        if steps_done[0] % frame_skip == 0:
+            frames.append(render(physics, height, width))
+
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         for episode in range(episodes):
             td = env.reset()
-            frames, step = [render(physics, height, width)], 0
-            while True:
-                td = env.step(policy(td))
-                step += 1
-                if step % frame_skip == 0:
-                    frames.append(render(physics, height, width))
-                if td["next", "done"].all() or (max_steps and step >= max_steps):
-                    break
-                td = td["next"]
-            winner = int(td["next", "winner"].reshape(-1)[0])
-            if not td["next", "done"].all():
+            frames[:], steps_done[0] = [render(physics, height, width)], 0
+            last = env.rollout(steps, policy, tensordict=td, auto_reset=False,
+                               break_when_any_done=True, callback=film)[..., -1]
+            winner = int(last["next", "winner"].reshape(-1)[0])
+            if not last["next", "done"].all():
                 outcome = "unfinished"
             else:
                 outcome = "tie" if winner < 0 else f"{groups[winner]}-wins"
