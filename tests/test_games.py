@@ -477,6 +477,16 @@ def test_bad_sizes_are_refused_with_the_allowed_range(option, value):
         make_env("ysnp", **{option: value})
 
 
+@pytest.mark.parametrize("backend", ["loop", "batch"])
+def test_the_solver_is_a_game_option(backend):
+    assert make_env("ysnp", num_envs=1).game.compile().model.opt.solver == mujoco.mjtSolver.mjSOL_PGS
+    env = make_env("sumo_humans", num_envs=2, solver="Newton", backend=backend)
+    assert env.game.compile().model.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+    assert env.batch.backend.model.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+    with pytest.raises(ValueError, match="solver must be one of 'PGS', 'Newton', 'CG'"):
+        make_env("ysnp", solver="pgs")
+
+
 def test_bad_actions_are_refused():
     env = make_env("sumo_ants", num_envs=2)
     td = env.reset()

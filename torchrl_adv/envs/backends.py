@@ -214,9 +214,7 @@ def make_backend(kind: str, compile_scene: Callable[[], mjcf.Physics], nsim: int
                  nthread: int | None = None) -> PhysicsBackend:
     """The backend ``kind`` for ``nsim`` scenes compiled by ``compile_scene``; ``nthread``
     threads for ``"batch"`` (default :func:`default_nthread`; 0: all CPUs)."""
-    if kind not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(map(repr, BACKENDS))}, "
-                         f"got {kind!r}.")
+    checks.choice("backend", kind, BACKENDS)
     if nthread is not None:
         nthread = checks.integer("nthread", nthread, 0,
                                  " (threads of the batch backend; 0: all CPUs)")

@@ -12,3 +12,11 @@ def integer(name: str, value, minimum: int, meaning: str = "") -> int:
     if not whole or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}{meaning}, got {value!r}.")
     return int(value)
+
+
+def choice(name: str, value, choices, meaning: str = "") -> str:
+    """``value`` if it is one of ``choices``, or a ValueError that lists them."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}{meaning}, "
+                         f"got {value!r}.")
+    return value

@@ -302,11 +302,13 @@ class Field(composer.Arena):
 
     Args:
         timestep: physics timestep (0.003; the RunToGoalAnts scene uses 0.01).
+        solver: MuJoCo's constraint solver; the scenes ask for ``"PGS"`` (``"Newton"`` and
+            ``"CG"`` are the ones MuJoCo Warp has).
     """
 
-    def _build(self, name="field", timestep=0.003):
+    def _build(self, name="field", timestep=0.003, solver="PGS"):
         root = self._mjcf_root = _root(name)
-        root.option.set_attributes(integrator="RK4", timestep=timestep, solver="PGS",
+        root.option.set_attributes(integrator="RK4", timestep=timestep, solver=solver,
                                    iterations=1000)
         root.default.joint.set_attributes(armature=1, damping=1, limited=True)
         root.asset.add("texture", name="skybox", type="skybox", builtin="gradient",
@@ -338,8 +340,8 @@ class Field(composer.Arena):
 class FootballField(Field):
     """Field with the Kick-and-Defend goal box behind x = 4 (visual only)."""
 
-    def _build(self, name="football_field", timestep=0.003):
-        super()._build(name=name, timestep=timestep)
+    def _build(self, name="football_field", **options):
+        super()._build(name=name, **options)
         self._mjcf_root.worldbody.add("geom", name="goalpost", type="box", size=(0.1, 3, 3),
                                       pos=(4.05, 0, 0), contype=0, conaffinity=0,
                                       rgba=(0.6, 0.0, 0.0, 0.15))
@@ -352,8 +354,8 @@ class SumoArena(Field):
     camera_view = (7.0, 5.0)
     height = 0.5
 
-    def _build(self, name="sumo_arena", timestep=0.003):
-        super()._build(name=name, timestep=timestep)
+    def _build(self, name="sumo_arena", **options):
+        super()._build(name=name, **options)
         # The reference uses conaffinity="0xffffffff"; MuJoCo >= 3 rejects it and 1 is equivalent.
         self.ring = self._mjcf_root.worldbody.add(
             "geom", name="arena", type="cylinder", size=(4.5, 0.25), pos=(0, 0, 0.25), condim=3,

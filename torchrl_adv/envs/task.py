@@ -28,6 +28,8 @@ from torchrl_adv.envs.backends import LoopBackend
 from torchrl_adv.envs.engine import GameBatch, Outcome
 
 GOAL_REWARD = 1000.0
+# Constraint solvers a game may be built with: the scenes' PGS, and the two MuJoCo Warp has.
+SOLVERS = ("PGS", "Newton", "CG")
 
 
 @dataclasses.dataclass
@@ -49,6 +51,7 @@ class BansalGame(composer.Task):
         episode_limit: steps before the time limit decides the game (500 in every game).
         qpos_noise: scene reset: every joint position gets U(-qpos_noise, qpos_noise) added.
         qvel_noise: scene reset: every joint velocity is qvel_noise · N(0, 1).
+        solver: MuJoCo's constraint solver (:data:`SOLVERS`); the scenes ask for PGS.
     """
 
     # ---- registry facts (class attributes; action_dim / action_bound follow player_class) ----
@@ -77,11 +80,12 @@ class BansalGame(composer.Task):
         cls.action_bound = cls.player_class.ctrl_limit
 
     def __init__(self, episode_limit: int = 500, qpos_noise: float = 0.1,
-                 qvel_noise: float = 0.1):
+                 qvel_noise: float = 0.1, solver: str = "PGS"):
         self.episode_limit = checks.integer("episode_limit", episode_limit, 1,
                                             " (control steps before the time limit)")
         self.qpos_noise, self.qvel_noise = float(qpos_noise), float(qvel_noise)
-        self._arena = self.arena_class(timestep=self.timestep)
+        self.solver = checks.choice("solver", solver, SOLVERS, " (MuJoCo's constraint solver)")
+        self._arena = self.arena_class(timestep=self.timestep, solver=self.solver)
         self._attach_props()
         self.players = tuple(self.player_class(i) for i in range(2))
         for player, (pos, euler) in zip(self.players, self.start_poses):
