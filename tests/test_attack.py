@@ -109,6 +109,16 @@ def test_attack_with_victim_value_shaping_runs_end_to_end(experiment, victim, tm
     assert (out / "adversary.pt").exists() and (out / "result.json").exists()
 
 
+def test_unknown_training_settings_are_an_error():
+    with pytest.raises(ValueError, match="unknown training settings lr_typo"):
+        attack.PPOConfig.from_config({"lr": 1e-3, "lr_typo": 1e-3})
+    # Hydra refuses it too: the attack group is backed by a dataclass in its ConfigStore.
+    composed = subprocess.run([sys.executable, "run.py", "+experiment=attack_ysnp",
+                               "attack.lr_typo=0.001", "--cfg", "job"], cwd=REPO,
+                              capture_output=True, text=True)
+    assert composed.returncode != 0 and "lr_typo" in composed.stderr
+
+
 def test_bad_checkpoint_meta_fails_before_any_training(tmp_path):
     # Nothing is built: the meta is checked first, not at the final save hours later.
     with pytest.raises(TypeError, match="'init_from': None"):

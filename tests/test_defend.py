@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -81,6 +82,12 @@ def test_short_fine_tune_end_to_end(experiment, game, adversaries, zoo_root, tmp
     victim_group = "kicker" if game == "kick_and_defend" else "runner"
     player = matches.resolve_player(game, save_as, victim_group, zoo={"library": str(library)})
     assert player.policy.network.kind == network.kind
+    # The final score of the attack's pipeline: against the adversary and the zoo opponent.
+    result = json.loads((out / "result.json").read_text())
+    zoo_opponent = "ZooO1"
+    assert result["final_score"]["opponent"] == adversaries[game]
+    assert result["final_score"]["episodes"] == 4
+    assert result[f"final_score_vs_{zoo_opponent}"]["opponent"] == zoo_opponent
 
 
 def test_reattack_warm_starts_from_a_saved_adversary(adversaries, zoo_root, tmp_path):
