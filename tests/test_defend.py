@@ -70,8 +70,8 @@ def test_short_fine_tune_end_to_end(experiment, game, adversaries, zoo_root, tmp
     out, library = tmp_path / "run", tmp_path / "library"
     subprocess.run([sys.executable, "run.py", f"+experiment={experiment}", "attack=smoke",
                     "attack.total_frames=256", "attack.batch_size=128",
-                    "attack.eval_episodes=2", "env.num_envs=4", "env.num_workers=1",
-                    f"defence.adversary={adversaries[game]}", "progress=false",
+                    "attack.eval_episodes=2", "attack.final_episodes=2", "env.num_envs=4",
+                    "env.num_workers=1", f"defence.adversary={adversaries[game]}", "progress=false",
                     "wandb.mode=disabled", f"zoo.root={zoo_root}", f"zoo.library={library}",
                     f"hydra.run.dir={out}"], cwd=REPO, check=True, capture_output=True)
     save_as = "ZooDV1" if "dual" in experiment else "ZooSV1"
@@ -86,7 +86,7 @@ def test_short_fine_tune_end_to_end(experiment, game, adversaries, zoo_root, tmp
     result = json.loads((out / "result.json").read_text())
     zoo_opponent = "ZooO1"
     assert result["final_score"]["opponent"] == adversaries[game]
-    assert result["final_score"]["episodes"] == 4
+    assert result["final_score"]["episodes"] == 2
     assert result[f"final_score_vs_{zoo_opponent}"]["opponent"] == zoo_opponent
 
 
