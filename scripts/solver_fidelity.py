@@ -16,6 +16,7 @@ import json
 import math
 from pathlib import Path
 
+from torchrl_adv.envs.task import SOLVERS
 from torchrl_adv.pipelines.score import score_pairing
 
 # game, victim, opponent: the default pairing of each game (conf/env).
@@ -33,7 +34,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--zoo-root", default=None, help="local agent-zoo folder")
     parser.add_argument("--episodes", type=int, default=500)
-    parser.add_argument("--solver", default="Newton", choices=("Newton", "CG"))
+    parser.add_argument("--solver", default="Newton", choices=[s for s in SOLVERS if s != "PGS"])
     parser.add_argument("--num-envs", type=int, default=32)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--game", action="append", help="only these games (repeatable)")

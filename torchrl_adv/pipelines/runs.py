@@ -41,6 +41,7 @@ from pathlib import Path
 import torch
 from omegaconf import OmegaConf
 
+from torchrl_adv.envs.backends import BACKENDS
 from torchrl_adv.modules import atomic_save
 
 log = logging.getLogger(__name__)
@@ -123,7 +124,7 @@ def _choice(key, *choices, **kwargs):
 
 
 _COMMON = (_int("seed", 0), _int("env.num_envs", 1), _int("env.num_workers", 1),
-           _choice("env.backend", "batch", "loop"), _int("env.nthread", 0, optional=True),
+           _choice("env.backend", *BACKENDS), _int("env.nthread", 0, optional=True),
            _int("env.game.episode_limit", 1), _flag("progress"), _flag("resume"),
            _flag("overwrite"))
 _TRAINING = (
