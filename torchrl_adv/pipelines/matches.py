@@ -142,15 +142,13 @@ def make_match_env(game: str, players: Mapping[str, Player | Sequence[Player]], 
     :data:`CHOICE_KEY` of an opponent mixture; seeded last. ``env_kwargs`` go to
     :func:`~torchrl_adv.envs.make_env` (``backend``, ``nthread``, ``episode_limit``, ...)."""
     game = game_name(game)
-    game_kwargs = {k: v for k, v in env_kwargs.items() if k not in ("backend", "nthread")}
     base = make_env(game, num_envs=num_envs, **env_kwargs)
     transforms = [InitTracker(), StepCounter(update_done=False)]
     for group, group_players in players.items():
         for player in [group_players] if isinstance(group_players, Player) else group_players:
             transforms += player.policy.primers()
             if player.mask:
-                transforms.append(mask_opponent(GAMES[game](**game_kwargs), group,
-                                                kind=player.mask))
+                transforms.append(mask_opponent(base, group, kind=player.mask))
     if reward_group is not None:
         transforms.append(OutcomeReward(reward_group, GAMES[game].groups.index(reward_group)))
     if episode_coin is not None:
