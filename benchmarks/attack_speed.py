@@ -87,7 +87,7 @@ def main() -> None:
     make = functools.partial(matches.make_match_env, args.game, {victim_group: victim},
                              num_envs=args.num_envs, reward_group=adversary_group,
                              nthread=nthread)
-    policy = matches.joint_policy({victim_group: victim, adversary_group: matches.Player(
+    policy = matches.joint_policy({victim_group: victim, adversary_group: matches.Contestant(
         "adversary", attack.make_adversary(args.game, adversary_group))})
     # The raw replay steps as many games as the attack does, on 2 threads.
     replay = functools.partial(make, num_envs=args.num_envs * args.num_workers)

@@ -47,7 +47,7 @@ def train_adversary(env, victim_actor, adversary: AgentPolicy, ppo: PPOConfig, *
     return result
 
 
-def make_attack_env(game: str, victim: matches.Player, adversary_group: str, *, num_envs: int,
+def make_attack_env(game: str, victim: matches.Contestant, adversary_group: str, *, num_envs: int,
                     seed: int = 0, game_kwargs: dict | None = None):
     """``num_envs`` batched games of ``game`` with the victim's transforms and the adversary's
     sparse outcome reward (+1 win, -1 loss or tie): :func:`~.matches.make_match_env`."""

@@ -50,7 +50,7 @@ class Setup:
     learner: AgentPolicy
     opponent: TensorDictModuleBase
     env_players: dict
-    evaluation: dict[str, matches.Player]
+    evaluation: dict[str, matches.Contestant]
     players: dict[str, str]
     label: str                      # "adversary" or "victim": the saved file and the log
     meta: dict
@@ -69,18 +69,18 @@ def learner_ppo(cfg) -> PPOConfig:
 
 
 def evaluator(game: str, victim_group: str, learner_group: str,
-              opponents: dict[str, matches.Player], *, episodes: int, num_envs: int, seed: int,
+              opponents: dict[str, matches.Contestant], *, episodes: int, num_envs: int, seed: int,
               env_kwargs: dict | None = None):
     """``evaluate(learner) -> dict``: the learner's win and tie rates over ``episodes``
     episodes against each opponent (``win_rate``, ``tie_rate``; ``win_rate_vs_<name>``, ... for
     several). The opponents are frozen CPU copies made now, once; the games are played with the
     torch generator forked, so an evaluation does not change the training that follows."""
-    frozen = {name: matches.Player(name, matches.evaluation_copy(player.policy), player.mask)
+    frozen = {name: matches.Contestant(name, matches.evaluation_copy(player.policy), player.mask)
               for name, player in opponents.items()}
     opponent_group = GAMES[game].groups[1 - GAMES[game].groups.index(learner_group)]
 
     def evaluate(learner: AgentPolicy) -> dict:
-        playing = matches.Player("learner", matches.evaluation_copy(learner))
+        playing = matches.Contestant("learner", matches.evaluation_copy(learner))
         rates = {}
         for name, opponent in frozen.items():
             players = {learner_group: playing, opponent_group: opponent}

@@ -49,8 +49,10 @@ CHOICE_KEY = ("opponent", "use_adversary")
 
 
 @dataclasses.dataclass
-class Player:
-    """A policy playing one group, and whether its view of the opponent is masked."""
+class Contestant:
+    """A contestant of a match (not the MJCF body, :class:`~torchrl_adv.envs.entities.Player`):
+    the policy that a name (zoo, baseline or policy file) plays one group with, and whether its
+    view of the opponent is masked."""
 
     name: str
     policy: AgentPolicy
@@ -87,7 +89,7 @@ def player_names(game: str, group: str, library: str | os.PathLike | None = None
 
 def resolve_player(game: str, name: str, group: str, *, zoo: dict | None = None,
                    mask_kind: str = "initialization", activations: bool = False,
-                   **policy_kwargs) -> Player:
+                   **policy_kwargs) -> Contestant:
     """Build the player ``name`` for ``group`` of ``game`` (see the module docstring).
 
     ``zoo`` holds ``root`` / ``cache_dir`` for the zoo files (see ``torchrl_adv.modules.zoo``)
@@ -113,9 +115,9 @@ def resolve_player(game: str, name: str, group: str, *, zoo: dict | None = None,
             "checkpoint)")
     if masked and not os.path.isfile(str(name)):
         policy = make_policy(game, base, group, activations=activations, **zoo, **policy_kwargs)
-        return Player(str(name), policy, mask=mask_kind)
+        return Contestant(str(name), policy, mask=mask_kind)
     policy = make_policy(game, name, group, activations=activations, **zoo, **policy_kwargs)
-    return Player(str(name), policy)
+    return Contestant(str(name), policy)
 
 
 def env_kwargs(cfg) -> dict:
@@ -131,7 +133,7 @@ def env_kwargs(cfg) -> dict:
             "nthread": None if nthread is None else int(nthread), **dict(cfg.env.game)}
 
 
-def make_match_env(game: str, players: Mapping[str, Player | Sequence[Player]], *,
+def make_match_env(game: str, players: Mapping[str, Contestant | Sequence[Contestant]], *,
                    num_envs: int = 16, seed: int = 0, reward_group: str | None = None,
                    episode_coin: float | None = None, **env_kwargs) -> TransformedEnv:
     """The one env builder of the pipelines: ``num_envs`` batched games of ``game`` with what
@@ -145,7 +147,7 @@ def make_match_env(game: str, players: Mapping[str, Player | Sequence[Player]], 
     base = make_env(game, num_envs=num_envs, **env_kwargs)
     transforms = [InitTracker(), StepCounter(update_done=False)]
     for group, group_players in players.items():
-        for player in [group_players] if isinstance(group_players, Player) else group_players:
+        for player in [group_players] if isinstance(group_players, Contestant) else group_players:
             transforms += player.policy.primers()
             if player.mask:
                 transforms.append(mask_opponent(base, group, kind=player.mask))
@@ -158,7 +160,7 @@ def make_match_env(game: str, players: Mapping[str, Player | Sequence[Player]], 
     return env
 
 
-def joint_policy(players: dict[str, Player]) -> TensorDictSequential:
+def joint_policy(players: dict[str, Contestant]) -> TensorDictSequential:
     """All players' actors as one module (each reads and writes its own group's keys)."""
     return TensorDictSequential(*(p.policy.actor for p in players.values()))
 
@@ -242,7 +244,7 @@ def play(env, policy, episodes: int, groups: tuple[str, str], *, deterministic: 
     return _tally(collector, _Tally(episodes, n, groups, progress))
 
 
-def play_in_workers(game: str, players: dict[str, Player], episodes: int, *, num_envs: int,
+def play_in_workers(game: str, players: dict[str, Contestant], episodes: int, *, num_envs: int,
                     num_workers: int, seed: int = 0, deterministic: bool = False,
                     progress: bool = False, steps_per_batch: int = 64,
                     env_kwargs: dict | None = None) -> MatchResult:
@@ -269,7 +271,7 @@ def publish_policy(checkpoint: str | os.PathLike, game: str, name: str,
     return target
 
 
-def play_pairing(game: str, players: dict[str, Player], episodes: int, *, num_envs: int = 16,
+def play_pairing(game: str, players: dict[str, Contestant], episodes: int, *, num_envs: int = 16,
                  num_workers: int = 1, seed: int = 0, deterministic: bool = False,
                  progress: bool = False, env_kwargs: dict | None = None) -> MatchResult:
     """Play ``episodes`` episodes between ``players`` (in worker processes if
