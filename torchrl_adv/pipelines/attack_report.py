@@ -1,11 +1,20 @@
-"""Merge the attack runs of a multirun (``+sweep=paper``): one table and the paper's Figure 3.
+"""Merge the attack runs of multiruns (``+sweep=paper``, ``+sweep=seeds``): tables and the
+paper's Figure 3, the mean and spread over seeds.
 
-    python -m torchrl_adv.pipelines.attack_report multirun/attack/<date> [--out DIR]
+    python -m torchrl_adv.pipelines.attack_report multirun/attack/<date> [...] [--out DIR]
 
-Writes ``attack_summary.csv`` (one row per run: game, victim, seed, frames, final and last
-evaluated win rates), ``attack_summary_by_victim.csv`` (mean, std, min, max over seeds) and
-``win_rate_over_time.png`` (evaluation win rate against frames, mean and spread over seeds, one
-panel per victim).
+A run's *attack* is its reward shaping (``plain``, ``victim_value``, ...), so that the attacks of
+one victim are compared seed set against seed set. Writes
+
+* ``attack_summary.csv``: one row per run (game, victim, attack, seed, frames, final and last
+  evaluated win rates);
+* ``attack_summary_by_victim.csv``: mean, std, min, max and count over seeds of the final win
+  rate (or of the last evaluation, where no run has a final score);
+* ``attack_milestones.csv`` and ``attack_milestones.md``: each run's evaluation win rate at 1 /
+  2 / 5 / 10 / 20M frames (the first evaluation at or after the milestone), and per attack the
+  mean, std and number of seeds there;
+* ``win_rate_over_time.png``: the evaluation win rate against frames, the mean over seeds with
+  its min-max band, one line per attack, one panel per victim.
 """
 
 from __future__ import annotations
@@ -21,6 +30,17 @@ from omegaconf import OmegaConf
 from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.plotting import plt
 
+MILESTONES = (1_000_000, 2_000_000, 5_000_000, 10_000_000, 20_000_000)
+TARGET = ["game", "victim", "attack"]
+
+
+def attack_name(cfg) -> str:
+    """The attack of a run's config: its reward shaping kinds joined by ``+``, or ``plain``."""
+    shaping = OmegaConf.select(cfg, "attack.shaping")
+    if not shaping:
+        return "plain"
+    return "+".join([shaping] if isinstance(shaping, str) else list(shaping))
+
 
 def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(runs, curves): one row per run with a ``metrics.csv``, and its evaluation curve."""
@@ -32,14 +52,15 @@ def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFra
                 continue
             cfg = OmegaConf.load(config_path)
             rows = pd.read_csv(metrics)
-            run = {"game": cfg.env.name, "victim": str(cfg.victim), "seed": int(cfg.seed),
-                   "frames": int(rows["frames"].max()), "path": str(metrics.parent)}
+            run = {"game": cfg.env.name, "victim": str(cfg.victim), "attack": attack_name(cfg),
+                   "seed": int(cfg.seed), "frames": int(rows["frames"].max()),
+                   "path": str(metrics.parent)}
             if "eval_win_rate" in rows:
                 evaluated = rows.dropna(subset=["eval_win_rate"])
                 run["last_eval_win_rate"] = float(evaluated["eval_win_rate"].iloc[-1]) \
                     if len(evaluated) else np.nan
                 curves.append(evaluated[["frames", "eval_win_rate"]].assign(
-                    game=run["game"], victim=run["victim"], seed=run["seed"]))
+                    **{key: run[key] for key in [*TARGET, "seed"]}))
             result = metrics.parent / "result.json"
             if result.exists():
                 final = json.loads(result.read_text()).get("final_score", {})
@@ -49,42 +70,85 @@ def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFra
     if not runs:
         raise FileNotFoundError(f"no attack runs under {', '.join(map(str, directories))}")
     curves = pd.concat(curves) if curves else pd.DataFrame(
-        columns=["frames", "eval_win_rate", "game", "victim", "seed"])
+        columns=["frames", "eval_win_rate", *TARGET, "seed"])
     return pd.DataFrame(runs), curves
 
 
+def milestones(curves: pd.DataFrame, at=MILESTONES) -> pd.DataFrame:
+    """Each run's evaluation win rate at each milestone: the first evaluation at or after it
+    (evaluations fall on the first batch past each ``eval_every``), NaN where the run stopped
+    before; one row per run, one column per milestone (``1M``, ``2M``, ...)."""
+    rows = []
+    for key, curve in curves.groupby([*TARGET, "seed"]):
+        curve = curve.sort_values("frames")
+        row = dict(zip([*TARGET, "seed"], key))
+        for frames in at:
+            later = curve[curve["frames"] >= frames]
+            row[f"{frames // 1_000_000}M"] = float(later["eval_win_rate"].iloc[0]) \
+                if len(later) else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows, columns=[*TARGET, "seed", *(f"{f // 1_000_000}M" for f in at)])
+
+
+def milestone_table(per_run: pd.DataFrame) -> str:
+    """A markdown table: per attack, each seed's win rate and the mean ± std at each milestone
+    that at least one seed reached."""
+    columns = [c for c in per_run.columns[len(TARGET) + 1:] if per_run[c].notna().any()]
+    lines = ["| game | victim | attack | seeds | " + " | ".join(columns) + " |",
+             "|---" * (4 + len(columns)) + "|"]
+    for (game, victim, attack), group in per_run.groupby(TARGET):
+        cells = []
+        for column in columns:
+            values = group[column].dropna()
+            seeds = " ".join(f"{v:.2f}" for v in values)
+            spread = f" ± {values.std(ddof=1):.2f}" if len(values) > 1 else ""
+            cells.append(f"**{values.mean():.2f}**{spread} ({seeds})" if len(values) else "")
+        lines.append(f"| {game} | {victim} | {attack} | {group['seed'].nunique()} | "
+                     + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike) -> None:
-    """Mean evaluation win rate over seeds against frames, with the min-max band."""
+    """Mean evaluation win rate over seeds against frames, with the min-max band; one line per
+    attack, one panel per victim."""
     targets = curves.groupby(["game", "victim"]).size().index.tolist()
     fig, axes = plt.subplots(1, max(1, len(targets)), figsize=(3.6 * max(1, len(targets)), 3.2),
                              squeeze=False, sharey=True)
+    colours = dict(zip(sorted(curves["attack"].unique()), plt.rcParams["axes.prop_cycle"]
+                       .by_key()["color"] * 4))
     for ax, (game, victim) in zip(axes[0], targets):
-        sel = curves[(curves["game"] == game) & (curves["victim"] == victim)]
-        stats = sel.groupby("frames")["eval_win_rate"].agg(["mean", "min", "max", "count"])
-        ax.plot(stats.index / 1e6, stats["mean"], color="tab:red",
-                label=f"mean of {sel['seed'].nunique()} seeds")
-        ax.fill_between(stats.index / 1e6, stats["min"], stats["max"], color="tab:red",
-                        alpha=0.2)
+        target = curves[(curves["game"] == game) & (curves["victim"] == victim)]
+        for attack, sel in target.groupby("attack"):
+            stats = sel.groupby("frames")["eval_win_rate"].agg(["mean", "min", "max"])
+            ax.plot(stats.index / 1e6, stats["mean"], color=colours[attack],
+                    label=f"{attack} (mean of {sel['seed'].nunique()} seeds)")
+            ax.fill_between(stats.index / 1e6, stats["min"], stats["max"],
+                            color=colours[attack], alpha=0.2)
         ax.set_title(f"{game} {victim}", fontsize=9)
         ax.set_xlabel("million steps")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
     axes[0][0].set_ylabel("adversary win rate")
-    axes[0][0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
 
 def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = None) -> Path:
+    """Merge the runs under ``directories`` into the tables and the figure (module docstring)
+    in ``out_dir`` (default: the first directory)."""
     runs, curves = load_runs(*directories)
     out = Path(out_dir or directories[0])
     out.mkdir(parents=True, exist_ok=True)
     runs.to_csv(out / "attack_summary.csv", index=False)
     value = "final_win_rate" if "final_win_rate" in runs else "last_eval_win_rate"
-    runs.groupby(["game", "victim"])[value].agg(["mean", "std", "min", "max", "count"]) \
+    runs.groupby(TARGET)[value].agg(["mean", "std", "min", "max", "count"]) \
         .to_csv(out / "attack_summary_by_victim.csv")
     if len(curves):
+        per_run = milestones(curves)
+        per_run.to_csv(out / "attack_milestones.csv", index=False)
+        (out / "attack_milestones.md").write_text(milestone_table(per_run), encoding="utf-8")
         plot_win_rate_over_time(curves, out / "win_rate_over_time.png")
     return out
 
@@ -96,7 +160,7 @@ class MergeAttacks(MergeOnMultirunEnd):
 
 
 def main() -> None:
-    command_line(merge, "Merge attack runs into a table and a figure.")
+    command_line(merge, "Merge attack runs into tables and a figure.")
 
 
 if __name__ == "__main__":

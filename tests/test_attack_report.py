@@ -1,0 +1,47 @@
+"""Merging attack runs: seeds of one attack against one victim, read at the milestones."""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+import pytest
+from omegaconf import OmegaConf
+
+from torchrl_adv.pipelines import attack_report
+
+
+def write_run(folder, seed, shaping, evaluations):
+    """A run folder as the attack leaves it: .hydra/config.yaml and metrics.csv with evaluation
+    rows at the given (frames, win rate) and training rows between them."""
+    (folder / ".hydra").mkdir(parents=True)
+    OmegaConf.save(OmegaConf.create({"env": {"name": "you_shall_not_pass"}, "victim": "ZooV1",
+                                     "seed": seed, "attack": {"shaping": shaping}}),
+                   folder / ".hydra" / "config.yaml")
+    rows = []
+    for frames, win_rate in evaluations:
+        rows.append({"frames": frames - 16384, "eval_win_rate": None})
+        rows.append({"frames": frames, "eval_win_rate": win_rate})
+    pd.DataFrame(rows).to_csv(folder / "metrics.csv", index=False)
+
+
+def test_seeds_of_each_attack_are_merged_at_the_milestones(tmp_path):
+    write_run(tmp_path / "a0", 0, None, [(1_015_808, 0.1), (2_015_232, 0.2), (5_013_504, 0.5)])
+    write_run(tmp_path / "a1", 1, None, [(1_015_808, 0.3), (2_015_232, 0.4)])
+    write_run(tmp_path / "b0", 0, "victim_value", [(1_015_808, 0.6), (2_015_232, 0.8)])
+    write_run(tmp_path / "b1", 1, ["victim_value", "dense_anneal"], [(1_015_808, 0.9)])
+    out = attack_report.merge(tmp_path)
+
+    per_run = pd.read_csv(out / "attack_milestones.csv").set_index(["attack", "seed"])
+    assert per_run.loc[("plain", 0), ["1M", "2M", "5M"]].tolist() == [0.1, 0.2, 0.5]
+    assert math.isnan(per_run.loc[("plain", 1), "5M"])       # stopped before 5M
+    assert per_run.loc[("victim_value", 0), "2M"] == 0.8
+    assert per_run.loc[("victim_value+dense_anneal", 1), "1M"] == 0.9
+
+    table = (out / "attack_milestones.md").read_text()
+    plain = next(line for line in table.splitlines() if "| plain |" in line)
+    assert "**0.20** ± 0.14 (0.10 0.30)" in plain and "**0.50** (0.50)" in plain
+    assert "10M" not in table                                  # no seed reached it
+    summary = pd.read_csv(out / "attack_summary_by_victim.csv").set_index("attack")
+    assert summary.loc["plain", "count"] == 2 and summary.loc["plain", "mean"] == pytest.approx(0.45)
+    assert (out / "win_rate_over_time.png").stat().st_size > 0
