@@ -15,7 +15,9 @@ its arrays anywhere (a GPU backend later):
 
 Two backends give the same numbers to the last bit (``tests/test_backends.py``):
 ``"loop"``, one ``MjData`` per scene stepped with ``mj_step``, and ``"batch"``,
-``mujoco.batch.Batch`` stepping all scenes on a C thread pool.
+``mujoco.batch.Batch`` stepping all scenes on a C thread pool. A third, ``"warp"``
+(:mod:`torchrl_adv.envs.warp_backend`, the ``gpu`` extra), steps them as the worlds of one
+MuJoCo Warp simulation on a GPU or Warp's CPU device, in float32 and without PGS.
 
 The one place to add a backend: a :class:`PhysicsBackend` subclass and an entry in
 :data:`BACKENDS`.
@@ -202,7 +204,7 @@ class BatchBackend(PhysicsBackend):
         return self.batch.warning[:, _BAD_STATE_WARNINGS, 1].sum(1) + self._errors
 
 
-BACKENDS = ("batch", "loop")
+BACKENDS = ("batch", "loop", "warp")
 
 
 def default_nthread() -> int:
@@ -211,13 +213,23 @@ def default_nthread() -> int:
 
 
 def make_backend(kind: str, compile_scene: Callable[[], mjcf.Physics], nsim: int,
-                 nthread: int | None = None) -> PhysicsBackend:
+                 nthread: int | None = None, warp_device: str | None = None) -> PhysicsBackend:
     """The backend ``kind`` for ``nsim`` scenes compiled by ``compile_scene``; ``nthread``
-    threads for ``"batch"`` (default :func:`default_nthread`; 0: all CPUs)."""
+    threads for ``"batch"`` (default :func:`default_nthread`; 0: all CPUs); ``warp_device``
+    for ``"warp"`` (``"cpu"``, ``"cuda:N"``; default a GPU where there is one)."""
     checks.choice("backend", kind, BACKENDS)
     if nthread is not None:
         nthread = checks.integer("nthread", nthread, 0,
                                  " (threads of the batch backend; 0: all CPUs)")
+    if warp_device is not None and kind != "warp":
+        raise ValueError(f"warp_device is an option of the warp backend, not of {kind!r}")
+    if kind == "warp":
+        if nthread not in (None, 1):
+            raise ValueError(f"the warp backend has no threads: nthread must be 1 or None, "
+                             f"got {nthread!r} (warp_device chooses where it runs)")
+        from torchrl_adv.envs.warp_backend import WarpBackend  # the optional gpu extra
+
+        return WarpBackend(compile_scene(), nsim, warp_device)
     if kind == "loop":
         if nthread not in (None, 1):
             raise ValueError(f"the loop backend steps on one thread: nthread must be 1 or "

@@ -41,6 +41,8 @@ class BansalEnv(EnvBase):
             ``MjData`` per game); both give the same numbers to the last bit.
         nthread: threads of the batch backend (default: 2, or 1 on a one-CPU machine; 0: all
             CPUs).
+        warp_device: where the ``"warp"`` backend runs (``"cpu"``, ``"cuda:N"``; default a GPU
+            where there is one).
         **game_kwargs: passed to the game (``episode_limit``; ``auto_contact`` for Sumo).
     """
 
@@ -48,7 +50,7 @@ class BansalEnv(EnvBase):
 
     def __init__(self, game: str, num_envs: int | None = None, *, seed: int | None = None,
                  device: str | torch.device = "cpu", backend: str = "batch",
-                 nthread: int | None = None, **game_kwargs):
+                 nthread: int | None = None, warp_device: str | None = None, **game_kwargs):
         self.game_name = game_name(game)
         n = 1 if num_envs is None else checks.integer(
             "num_envs", num_envs, 1, " (games in the batch; None for one unbatched game)")
@@ -57,7 +59,8 @@ class BansalEnv(EnvBase):
             self.game: BansalGame = GAMES[self.game_name](**game_kwargs)
         except TypeError as err:
             raise TypeError(f"Bad option for {self.game_name}: {err}") from None
-        self.batch = GameBatch(self.game, make_backend(backend, self.game.compile, n, nthread))
+        self.batch = GameBatch(self.game, make_backend(backend, self.game.compile, n, nthread,
+                                                           warp_device))
         loop = isinstance(self.batch.backend, LoopBackend)
         self._physics = self.batch.backend.physics if loop else None
         self._mirrors_physics = not loop

@@ -1,0 +1,228 @@
+"""The ``"warp"`` physics backend: all scenes as the worlds of one MuJoCo Warp simulation.
+
+MuJoCo Warp (``mujoco_warp``, the ``gpu`` extra) runs the compiled ``MjModel`` — legacy capsule
+inertia, RK4, timestep and contact sensors as compiled — for ``nworld = nsim`` worlds at once,
+on a GPU (``"cuda:N"``) or, slowly, on Warp's CPU device (``"cpu"``; what CI tests). What the
+engine reads is what MuJoCo itself gives:
+
+* the contact sensors of the touch rules and the accelerometer of
+  :func:`~torchrl_adv.envs.fidelity.add_contact_force_sensor` are MuJoCo Warp sensors; as in
+  MuJoCo, the accelerometer makes the forward pass at the start of every substep run
+  ``rne_postconstraint``, so ``cfrc_ext`` after a control step is that of the start of its last
+  substep, and the other derived quantities are those of the last RK4 stage;
+* its arrays are float32 (the engine's state matrix stays float64): the worlds follow the
+  ``"batch"`` backend under the same solver to float32 precision for the first steps, then
+  drift apart as chaotic contact dynamics do (``tests/test_warp_backend.py``);
+* it has no PGS solver: a scene must be built with ``solver="Newton"`` or ``"CG"``
+  (``env.game.solver=Newton``); the other solver options (iterations, tolerance) are the scene's.
+
+Where the arrays live: on the CPU device, :meth:`WarpBackend.bind` gives zero-copy NumPy views
+of MuJoCo Warp's arrays. On a CUDA device it gives host copies (pinned memory), refreshed after
+every call: per control step, the controls go to the device (``nsim × nu`` floats) and the
+bound fields come back (``nsim ×`` the state matrix width, about 1.5k floats per scene for two
+humanoids), because the game rules are NumPy on the host.
+
+MuJoCo Warp neither checks for bad states nor resets a world that meets one, as ``mj_step``
+does. After each control step this backend counts a world whose ``qpos``, ``qvel`` or ``qacc``
+is non-finite or beyond ``mjMAXVAL`` (MuJoCo's test), or whose contacts or constraints
+overflowed the arrays sized here, as one bad state, and puts it back at the model's reset
+state; the engine then ends its episode with no winner.
+"""
+
+from __future__ import annotations
+
+import importlib
+import warnings
+
+import mujoco
+import numpy as np
+import torch
+from dm_control import mjcf
+
+from torchrl_adv.envs.backends import PhysicsBackend
+
+INSTALL_HINT = "pip install torchrl-adv[gpu]"
+# Contacts per world (pooled over the worlds) and constraint rows per world: the scenes meet
+# at most ~15 contacts and ~50 rows (two humanoids and a ball, random play), so 4x margin.
+NCONMAX, NJMAX = 64, 256
+
+
+def import_mujoco_warp():
+    """``(warp, mujoco_warp)``, or an ImportError that says how to install them."""
+    try:
+        return importlib.import_module("warp"), importlib.import_module("mujoco_warp")
+    except ImportError as error:
+        raise ImportError(f"the warp backend needs MuJoCo Warp, which is not installed "
+                          f"({error}): {INSTALL_HINT}") from error
+
+
+def warp_device_name(device: str | torch.device | None) -> str:
+    """The Warp device for ``device`` (``"cpu"``, ``"cuda"``, ``"cuda:N"``; None: a GPU where
+    there is one, else the CPU); a clear error for a CUDA device this machine lacks."""
+    wp, _ = import_mujoco_warp()
+    if device is None:
+        return str(wp.get_preferred_device())
+    parsed = torch.device(device)
+    if parsed.type == "cpu":
+        return "cpu"
+    if parsed.type != "cuda":
+        raise ValueError(f"warp_device must be cpu, cuda or cuda:<index>, got {device!r}")
+    count = wp.get_cuda_device_count()
+    index = 0 if parsed.index is None else parsed.index
+    if index >= count:
+        raise RuntimeError(
+            f"warp_device={device}, but Warp finds {count} CUDA device(s)"
+            + ("" if count else " (no NVIDIA driver, or CUDA_VISIBLE_DEVICES hides the GPUs)")
+            + ": use warp_device=cpu, or a machine with a GPU.")
+    return f"cuda:{index}"
+
+
+class WarpBackend(PhysicsBackend):
+    """All scenes as the ``nworld = nsim`` worlds of one MuJoCo Warp simulation.
+
+    Args:
+        scene: a compiled scene (its model goes to the device; solver Newton or CG).
+        nsim: number of scenes (worlds).
+        device: Warp device (see :func:`warp_device_name`).
+        nconmax: contacts per world, pooled over all worlds.
+        njmax: constraint rows per world.
+    """
+
+    name = "warp"
+
+    def __init__(self, scene: mjcf.Physics, nsim: int, device: str | None = None,
+                 nconmax: int = NCONMAX, njmax: int = NJMAX):
+        self.wp, self.mjw = import_mujoco_warp()
+        self.scene, self.model, self.nsim = scene, scene.model.ptr, nsim
+        if self.model.opt.solver == mujoco.mjtSolver.mjSOL_PGS:
+            raise ValueError("the warp backend has no PGS solver (MuJoCo Warp has Newton and "
+                             "CG): build the game with solver='Newton' (Hydra: "
+                             "env.game.solver=Newton)")
+        self.device = warp_device_name(device)
+        self.on_cpu = self.device == "cpu"
+        with self.wp.ScopedDevice(self.device):
+            self.wmodel = self.mjw.put_model(self.model)
+            self.wdata = self.mjw.make_data(self.model, nworld=nsim, nconmax=nconmax,
+                                            njmax=njmax)
+        self._tensors: dict[str, torch.Tensor] = {}  # the device arrays, zero-copy
+        self._fields: dict[str, np.ndarray] = {}  # what bind gives: (nsim, *MjData shape)
+        self._host: dict[str, torch.Tensor] = {}  # pinned host copies (CUDA only)
+        self._model_fields: dict[str, np.ndarray] = {}  # per-scene model fields (host, exact)
+        self._errors = np.zeros(nsim, np.int64)
+        self._overflow_warned = False
+        self._qpos, self._qvel = self._tensor("qpos"), self._tensor("qvel")
+        self._qacc, self._ctrl = self._tensor("qacc"), self._tensor("ctrl")
+        self._warmstart = self._tensor("qacc_warmstart")
+        self._qpos[:] = torch.as_tensor(self.model.qpos0, dtype=torch.float32)
+        self._forward()
+
+    # ---- arrays ------------------------------------------------------------------------------
+    def _tensor(self, name: str) -> torch.Tensor:
+        """``(nsim, -1)`` torch view of MuJoCo Warp's data array ``name`` (zero-copy)."""
+        if name not in self._tensors:
+            array = getattr(self.wdata, name)
+            self._tensors[name] = self.wp.to_torch(array).reshape(self.nsim, -1)
+        return self._tensors[name]
+
+    def bind(self, names):
+        for name in names:
+            if name not in self._fields:
+                shape = (self.nsim, *getattr(self.scene.data.ptr, name).shape)
+                tensor = self._tensor(name)
+                if self.on_cpu:
+                    view = tensor.numpy().reshape(shape)
+                    assert np.shares_memory(view, getattr(self.wdata, name).numpy())
+                else:
+                    self._host[name] = torch.empty(tensor.shape, dtype=tensor.dtype,
+                                                   pin_memory=True)
+                    self._host[name].copy_(tensor)
+                    view = self._host[name].numpy().reshape(shape)
+                self._fields[name] = view
+        return {name: self._fields[name] for name in names}
+
+    def _download(self) -> None:
+        """Refresh the host copies of the bound fields (CUDA; the CPU views are live)."""
+        if not self.on_cpu:
+            for name, host in self._host.items():
+                host.copy_(self._tensors[name], non_blocking=True)
+            torch.cuda.synchronize(self.device)
+
+    def _forward(self, ids: torch.Tensor | None = None) -> None:
+        """``mj_forward`` of the worlds ``ids`` (all by default): MuJoCo Warp computes every
+        world, so the bound fields of the others are put back as they were."""
+        keep = None
+        if ids is not None:
+            others = torch.ones(self.nsim, dtype=torch.bool, device=self._qpos.device)
+            others[ids] = False
+            keep = {name: self._tensors[name][others] for name in self._fields}
+        with self.wp.ScopedDevice(self.device):
+            self.mjw.forward(self.wmodel, self.wdata)
+        if keep is not None:
+            for name, values in keep.items():
+                self._tensors[name][others] = values
+
+    # ---- the interface -----------------------------------------------------------------------
+    def set_state(self, ids, qpos, qvel):
+        rows = torch.as_tensor(np.asarray(ids, dtype=np.int64), device=self._qpos.device)
+        self._qpos[rows] = torch.as_tensor(qpos, dtype=torch.float32, device=rows.device)
+        self._qvel[rows] = torch.as_tensor(qvel, dtype=torch.float32, device=rows.device)
+        self._forward(rows)
+        self._download()
+
+    def step(self, ctrl, nstep):
+        self._ctrl.copy_(torch.as_tensor(ctrl, dtype=torch.float32), non_blocking=True)
+        with self.wp.ScopedDevice(self.device):
+            for _ in range(nstep):
+                self.mjw.step(self.wmodel, self.wdata)
+        self._reset_bad_worlds()
+        self._download()
+
+    def _reset_bad_worlds(self) -> None:
+        """Count and reset the worlds that met a bad state or overflowed (module docstring)."""
+        limit = mujoco.mjMAXVAL
+        bad = torch.zeros(self.nsim, dtype=torch.bool, device=self._qpos.device)
+        for values in (self._qpos, self._qvel, self._qacc):
+            bad |= ~(values.abs() <= limit).all(1)  # NaN compares False
+        overflow = self.wp.to_torch(self.wdata.overflow)
+        if overflow.any():
+            if not self._overflow_warned:
+                warnings.warn(f"warp backend: contacts or constraints overflowed MuJoCo Warp's "
+                              f"arrays (nconmax={NCONMAX}, njmax={NJMAX} per world) in "
+                              f"{int((overflow != 0).sum())} world(s); their episodes end with "
+                              "no winner", RuntimeWarning, stacklevel=3)
+                self._overflow_warned = True
+            bad |= overflow != 0
+            overflow.zero_()
+        if not bad.any():
+            return
+        ids = torch.flatnonzero(bad)
+        self._errors[ids.cpu().numpy()] += 1
+        self._qpos[ids] = torch.as_tensor(self.model.qpos0, dtype=torch.float32,
+                                          device=ids.device)
+        self._qvel[ids], self._warmstart[ids] = 0.0, 0.0
+        self._forward(ids)
+
+    def set_model_field(self, name, ids, index, values):
+        # Only the field itself changes (no set_const), as when editing one MjModel per scene.
+        if name not in self._model_fields:
+            self._model_fields[name] = np.array(self.model_field(name))
+            field = getattr(self.wmodel, name)
+            per_world = self.wp.array(self._model_fields[name].astype(np.float32),
+                                      dtype=field.dtype, device=self.device)
+            setattr(self.wmodel, name, per_world)
+        host = self._model_fields[name]
+        index = index if isinstance(index, tuple) else (index,)
+        ids = np.asarray(ids, dtype=np.int64)
+        host[(ids,) + index] = values
+        device_rows = self.wp.to_torch(getattr(self.wmodel, name)).reshape(host.shape)
+        device_rows[torch.as_tensor(ids, device=device_rows.device)] = torch.as_tensor(
+            host[ids], dtype=torch.float32, device=device_rows.device)
+
+    def model_field(self, name):
+        if name in self._model_fields:
+            return self._model_fields[name]
+        values = getattr(self.model, name)
+        return np.broadcast_to(values, (self.nsim, *values.shape))
+
+    def bad_state_counts(self):
+        return self._errors.copy()
