@@ -99,6 +99,7 @@ class WarpBackend(PhysicsBackend):
                              "CG): build the game with solver='Newton' (Hydra: "
                              "env.game.solver=Newton)")
         self.device = warp_device_name(device)
+        self.nconmax, self.njmax = nconmax, njmax
         self.on_cpu = self.device == "cpu"
         with self.wp.ScopedDevice(self.device):
             self.wmodel = self.mjw.put_model(self.model)
@@ -131,7 +132,6 @@ class WarpBackend(PhysicsBackend):
                 tensor = self._tensor(name)
                 if self.on_cpu:
                     view = tensor.numpy().reshape(shape)
-                    assert np.shares_memory(view, getattr(self.wdata, name).numpy())
                 else:
                     self._host[name] = torch.empty(tensor.shape, dtype=tensor.dtype,
                                                    pin_memory=True)
@@ -187,7 +187,7 @@ class WarpBackend(PhysicsBackend):
         if overflow.any():
             if not self._overflow_warned:
                 warnings.warn(f"warp backend: contacts or constraints overflowed MuJoCo Warp's "
-                              f"arrays (nconmax={NCONMAX}, njmax={NJMAX} per world) in "
+                              f"arrays (nconmax={self.nconmax}, njmax={self.njmax} per world) in "
                               f"{int((overflow != 0).sum())} world(s); their episodes end with "
                               "no winner", RuntimeWarning, stacklevel=3)
                 self._overflow_warned = True
@@ -195,7 +195,7 @@ class WarpBackend(PhysicsBackend):
             overflow.zero_()
         if not bad.any():
             return
-        ids = torch.flatnonzero(bad)
+        ids = torch.nonzero(bad).flatten()
         self._errors[ids.cpu().numpy()] += 1
         self._qpos[ids] = torch.as_tensor(self.model.qpos0, dtype=torch.float32,
                                           device=ids.device)

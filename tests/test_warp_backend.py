@@ -1,0 +1,128 @@
+"""The warp backend (MuJoCo Warp, on Warp's CPU device): the batch backend's numbers to float32
+precision under the same solver, and the games' rules on it.
+
+Warp compiles its kernels at their first use and keeps them in its kernel cache
+(``$WARP_CACHE_PATH``, default ``~/.cache/warp``): this file takes about 150 s with an empty
+cache on a busy 2-core machine (100 s of it the first game), about 25 s with a warm one.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+
+import numpy as np
+import pytest
+import test_backends
+import test_games
+import torch
+
+from torchrl_adv.envs import make_env
+
+WARP = {"backend": "warp", "warp_device": "cpu", "solver": "Newton"}
+# float32 worlds against float64 scenes, a few steps from the same states: |warp - batch| stays
+# within ~2e-5 (1 + |value|) (measured); the bound leaves a margin of five.
+TOLERANCE = 1e-4
+
+
+def play(game: str, **backend):
+    """Every step's output and full state of 4 games under fixed random actions for 6 steps
+    (Newton solver), games 0 and 2 reset in the middle of their episodes at step 3."""
+    env = make_env(game, num_envs=4, seed=0, episode_limit=25, **{"solver": "Newton", **backend})
+    generator = torch.Generator().manual_seed(0)
+    td = env.reset()
+    outputs, states = [], [env.batch.flat.copy()]
+    for t in range(6):
+        for group, dim in zip(env.groups, env.action_dims):
+            td[group, "action"] = 2 * torch.rand(4, dim, generator=generator) - 1
+        if t == 3:
+            td["_reset"] = torch.tensor([[True], [False], [True], [False]])
+            td.update(env.reset(td.clone()))
+        out, td = env.step_and_maybe_reset(td)
+        outputs.append(out["next"])
+        states.append(env.batch.flat.copy())
+    return torch.stack(outputs), np.stack(states)
+
+
+@pytest.mark.parametrize("game", ["you_shall_not_pass", "kick_and_defend", "sumo_humans"])
+def test_warp_follows_the_batch_backend_under_the_same_solver(game):
+    """Same reset states and controls: observations, rewards and the whole physics state agree
+    with the batch backend to float32 precision for the first steps (the partial reset too),
+    and the outcomes are the same."""
+    warp, warp_states = play(game, backend="warp", warp_device="cpu")
+    batch, batch_states = play(game, backend="batch")
+    np.testing.assert_allclose(warp_states, batch_states, rtol=TOLERANCE, atol=TOLERANCE)
+    for key in batch.keys(True, True):
+        if batch[key].is_floating_point():
+            torch.testing.assert_close(warp[key], batch[key], rtol=TOLERANCE, atol=TOLERANCE)
+        else:
+            assert torch.equal(warp[key], batch[key]), key
+
+
+OUTCOME_RULES = [test_games.test_ysnp_runner_past_goal_wins,
+                 test_games.test_ysnp_runner_fall_and_time_limit,
+                 test_games.test_kad_goal_scored_and_ball_wide,
+                 test_games.test_kad_ball_back_keeper_strays_both_down_time_limit,
+                 test_games.test_kad_keeper_touch_detection,
+                 test_games.test_sumo_fall_with_and_without_contact,
+                 test_games.test_sumo_touch_detection,
+                 test_games.test_sumo_out_of_ring_and_time_limit,
+                 test_games.test_run_to_goal_single_and_simultaneous_arrival]
+
+
+@pytest.mark.parametrize("rule_test", OUTCOME_RULES, ids=lambda test: test.__name__[5:])
+def test_outcome_rules_hold_on_warp(rule_test, monkeypatch):
+    """The rule tests of tests/test_games.py, their games built on the warp backend."""
+    monkeypatch.setattr(test_games, "make_env", functools.partial(make_env, **WARP))
+    rule_test()
+
+
+def test_unstable_physics_ends_without_winner_on_warp(monkeypatch):
+    """A world driven to a bad state is counted, put back at the reset state, and its episode
+    ends with no winner (tests/test_backends.py's test on the warp backend)."""
+    monkeypatch.setattr(test_backends, "make_env",
+                        functools.partial(make_env, solver="Newton", warp_device="cpu"))
+    test_backends.test_unstable_physics_ends_without_winner("warp")
+
+
+def test_cpu_arrays_are_mujoco_warps_and_ring_radii_are_per_world():
+    """On the CPU device the bound fields are MuJoCo Warp's own arrays; each world carries the
+    ring radius drawn for its episode."""
+    env = make_env("sumo_ants", num_envs=3, seed=0, **WARP)
+    env.reset()
+    backend = env.batch.backend
+    for name in ("qpos", "cfrc_ext", "sensordata"):
+        assert np.shares_memory(env.batch.fields[name], getattr(backend.wdata, name).numpy())
+    radius = env.batch.state.radius
+    assert len(set(radius)) == 3
+    ring = env.batch.ids.ring
+    np.testing.assert_array_equal(backend.model_field("geom_size")[:, ring, 0], radius)
+    np.testing.assert_array_equal(backend.wmodel.geom_size.numpy()[:, ring, 0],
+                                  radius.astype(np.float32))
+
+
+@pytest.mark.parametrize("options,error,message", [
+    ({"solver": "PGS"}, ValueError, r"no PGS solver .* env.game.solver=Newton"),
+    ({"solver": "Newton", "nthread": 2}, ValueError, "the warp backend has no threads"),
+    ({"solver": "Newton", "warp_device": "mps"}, ValueError, "warp_device must be cpu, cuda"),
+])
+def test_bad_warp_options_are_refused(options, error, message):
+    with pytest.raises(error, match=message):
+        make_env("ysnp", num_envs=2, backend="warp", **options)
+
+
+def test_warp_device_is_an_option_of_the_warp_backend_only():
+    with pytest.raises(ValueError, match="warp_device is an option of the warp backend"):
+        make_env("ysnp", num_envs=2, warp_device="cpu")
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a GPU")
+def test_a_missing_gpu_is_named():
+    with pytest.raises(RuntimeError, match="Warp finds 0 CUDA device"):
+        make_env("ysnp", num_envs=2, backend="warp", solver="Newton", warp_device="cuda")
+
+
+def test_a_missing_mujoco_warp_says_how_to_install_it(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco_warp", None)  # import mujoco_warp fails
+    with pytest.raises(ImportError, match=r"pip install torchrl-adv\[gpu\]"):
+        make_env("ysnp", num_envs=2, backend="warp", solver="Newton")
