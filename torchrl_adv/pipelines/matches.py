@@ -187,7 +187,9 @@ class MatchResult:
 
 class _Tally:
     """Counts finished episodes with the same quota for every sub-env, so that short episodes
-    are not over-represented, whatever order they end in."""
+    are not over-represented, whatever order they end in. (The collector's trajectory ids
+    number episodes across sub-envs, in the order they start: they do not say which are a
+    sub-env's first ``quota``, its count of ended episodes does.)"""
 
     def __init__(self, episodes: int, n_envs: int, groups, progress: bool):
         self.quota = np.full(n_envs, episodes // n_envs) + (np.arange(n_envs) < episodes % n_envs)
