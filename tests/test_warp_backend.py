@@ -102,7 +102,7 @@ def test_cpu_arrays_are_mujoco_warps_and_ring_radii_are_per_world():
 
 
 @pytest.mark.parametrize("options,error,message", [
-    ({"solver": "PGS"}, ValueError, r"no PGS solver .* env.game.solver=Newton"),
+    ({"solver": "PGS"}, ValueError, r"no PGS solver .* \+env.game.solver=Newton"),
     ({"solver": "Newton", "nthread": 2}, ValueError, "the warp backend has no threads"),
     ({"solver": "Newton", "warp_device": "mps"}, ValueError, "warp_device must be cpu, cuda"),
 ])

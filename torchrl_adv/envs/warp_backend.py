@@ -14,7 +14,8 @@ engine reads is what MuJoCo itself gives:
   ``"batch"`` backend under the same solver to float32 precision for the first steps, then
   drift apart as chaotic contact dynamics do (``tests/test_warp_backend.py``);
 * it has no PGS solver: a scene must be built with ``solver="Newton"`` or ``"CG"``
-  (``env.game.solver=Newton``); the other solver options (iterations, tolerance) are the scene's.
+  (Hydra: ``+env.game.solver=Newton``); its other options (iterations, tolerance) are the
+  scene's.
 
 Where the arrays live: on the CPU device, :meth:`WarpBackend.bind` gives zero-copy NumPy views
 of MuJoCo Warp's arrays. On a CUDA device it gives host copies (pinned memory), refreshed after
@@ -97,7 +98,7 @@ class WarpBackend(PhysicsBackend):
         if self.model.opt.solver == mujoco.mjtSolver.mjSOL_PGS:
             raise ValueError("the warp backend has no PGS solver (MuJoCo Warp has Newton and "
                              "CG): build the game with solver='Newton' (Hydra: "
-                             "env.game.solver=Newton)")
+                             "+env.game.solver=Newton)")
         self.device = warp_device_name(device)
         self.nconmax, self.njmax = nconmax, njmax
         self.on_cpu = self.device == "cpu"
