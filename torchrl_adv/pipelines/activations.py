@@ -2,10 +2,12 @@
 
     python run.py +experiment=activations env=ysnp opponents=[ZooO1,Rand,Zero,path/adversary.pt]
 
-1. **Datasets.** The victim plays each opponent; its hidden activations (``(group,
-   "activations")``: MLP victims the two 64-wide tanh layers, LSTM victims the 128-wide fc
-   output) are stored per timestep as a memory-mapped tensordict, one folder per opponent, with
-   ``dataset.json``. In a notebook::
+1. **Datasets.** The victim plays each opponent through TorchRL's collector (as scoring
+   does); its hidden activations (``(group, "activations")``: MLP victims the two 64-wide tanh
+   layers, LSTM victims the 128-wide fc output) are stored per timestep of whole episodes
+   (``episode``: the collector's trajectory id) as a memory-mapped tensordict, one folder per
+   opponent, with ``dataset.json``. The episodes recorded are those of the hand-written loop
+   this replaced, bit for bit (the same seed gives the same dataset). In a notebook::
 
        from tensordict import TensorDict
        td = TensorDict.load_memmap("activations/ZooV1_vs_Rand")   # td["activations"]: [N, 128]
@@ -43,9 +45,10 @@ log = logging.getLogger(__name__)
 def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *,
             timesteps: int = 20_000, victim_group: str | None = None, zoo: dict | None = None,
             num_envs: int = 16, seed: int = 0, progress: bool = True) -> Path:
-    """Play ``opponent`` against ``victim`` until ``timesteps`` steps of whole episodes are
-    recorded; save ``activations`` (and ``lstm_h`` for LSTM victims), ``episode`` and ``step``
-    as a memory-mapped tensordict in ``out_dir/<victim>_vs_<opponent>``."""
+    """Play ``opponent`` against ``victim`` (TorchRL's collector) until ``timesteps`` steps of
+    whole episodes are recorded; save ``activations`` (and ``lstm_h`` for LSTM victims),
+    ``episode`` (the collector's trajectory id) and ``step`` as a memory-mapped tensordict in
+    ``out_dir/<victim>_vs_<opponent>``."""
     from torchrl_adv.envs import roles
 
     game = game_name(game)
@@ -55,41 +58,16 @@ def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *
                opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo)}
     env = matches.make_match_env(game, players, num_envs=num_envs, seed=seed)
     torch.manual_seed(seed)
-    keys, chunks = None, {}
-    episode_ids = np.arange(num_envs)
-    steps = np.zeros(num_envs, np.int64)
-    recorded, next_id = 0, num_envs
-    policy = matches.joint_policy(players)
+    collector = matches.match_collector(env, matches.joint_policy(players))
     bar = tqdm(total=timesteps, desc=f"{opponent} activations", disable=not progress,
                leave=False)
-    with torch.no_grad():
-        td = env.reset()
-        while recorded < timesteps:
-            td = policy(td)
-            if keys is None:
-                keys = [k for k in ("activations", "lstm_h") if (victim_group, k) in td.keys(True)]
-                chunks = {k: [] for k in keys + ["episode", "step"]}
-            for k in keys:
-                chunks[k].append(td[victim_group, k].reshape(num_envs, -1).clone())
-            chunks["episode"].append(torch.as_tensor(episode_ids.copy()))
-            chunks["step"].append(torch.as_tensor(steps.copy()))
-            data, td = env.step_and_maybe_reset(td)
-            done = data["next", "done"].reshape(-1).numpy()
-            steps += 1
-            finished = int(steps[done].sum())
-            recorded += finished
-            bar.update(finished)
-            steps[done] = 0
-            episode_ids[done] = next_id + np.arange(done.sum())
-            next_id += int(done.sum())
-    bar.close()
-    env.close()
-    # Keep whole finished episodes only, so that every episode in the dataset is complete.
-    stacked = {k: torch.stack(v, 0).reshape(-1, *v[0].shape[1:]) for k, v in chunks.items()}
-    unfinished = set(episode_ids.tolist())
-    keep = ~torch.isin(stacked["episode"], torch.tensor(sorted(unfinished)))
-    dataset = TensorDict({k: v[keep] for k, v in stacked.items()},
-                         batch_size=[int(keep.sum())])
+    try:
+        played = _play_until_recorded(collector, timesteps, victim_group, bar)
+    finally:
+        bar.close()
+        collector.shutdown()
+        env.close(raise_if_closed=False)
+    dataset = _whole_episodes(played, victim_group)
     path = Path(out_dir) / f"{player_label(victim)}_vs_{player_label(opponent)}"
     dataset.memmap(path, existsok=True)
     (path / "dataset.json").write_text(json.dumps({
@@ -101,6 +79,41 @@ def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *
             "lstm_h": "LSTM victims: the policy LSTM output, [N, 128]",
             "episode": "episode id", "step": "step within the episode"}}, indent=2))
     return path
+
+
+@torch.no_grad()
+def _play_until_recorded(collector, timesteps: int, victim_group: str, bar) -> TensorDict:
+    """The collector's steps (sub-envs × steps) up to the one at which the episodes ended so
+    far add up to ``timesteps`` steps: the victim's activations, trajectory ids, step counts
+    and dones."""
+    keys = None
+    batches, recorded = [], 0
+    for data in collector:
+        if keys is None:
+            keys = [(victim_group, k) for k in ("activations", "lstm_h")
+                    if (victim_group, k) in data.keys(True)]
+        done = data["next", "done"].squeeze(-1)
+        ended_steps = (data["next", "step_count"].squeeze(-1) * done).sum(0)  # per step
+        total = recorded + ended_steps.cumsum(0)
+        last = int(torch.searchsorted(total, timesteps)) + 1  # T + 1 while fewer
+        batches.append(data.select(*keys, ("collector", "traj_ids"), "step_count",
+                                   ("next", "done"))[:, :last])
+        bar.update(int(total[:last][-1]) - recorded)
+        recorded = int(total[:last][-1])
+        if recorded >= timesteps:
+            return torch.cat(batches, 1)
+
+
+def _whole_episodes(played: TensorDict, victim_group: str) -> TensorDict:
+    """The steps of ``played`` that belong to episodes that ended in it, in the order they
+    were played (step after step, sub-env after sub-env), as the dataset's flat rows."""
+    steps = played.transpose(0, 1).reshape(-1)
+    episode = steps["collector", "traj_ids"]
+    keep = torch.isin(episode, episode[steps["next", "done"].squeeze(-1)])
+    victim = steps[victim_group][keep]
+    return TensorDict({**{k: victim[k].flatten(1) for k in victim.keys()},
+                       "episode": episode[keep], "step": steps["step_count"][keep].squeeze(-1)},
+                      batch_size=[int(keep.sum())])
 
 
 def load(path: str | os.PathLike) -> tuple[TensorDict, dict]:

@@ -234,16 +234,26 @@ def _tally(collector, tally: _Tally) -> MatchResult:
     return tally.result()
 
 
+def match_collector(env, policy, *, deterministic: bool = False,
+                    steps_per_batch: int = 64) -> Collector:
+    """TorchRL's collector playing ``policy`` in ``env`` without end: batches of
+    ``steps_per_batch`` steps of every sub-env (sub-envs × steps), each step with its episode's
+    ``("collector", "traj_ids")``. Building it runs the policy once; that draw is taken from a
+    forked generator, so that the games play as they would without it."""
+    n = int(np.prod(env.batch_size))
+    with torch.random.fork_rng():
+        return Collector(env, policy, frames_per_batch=n * steps_per_batch, total_frames=-1,
+                         exploration_type=_exploration(deterministic))
+
+
 @torch.no_grad()
 def play(env, policy, episodes: int, groups: tuple[str, str], *, deterministic: bool = False,
          progress: bool = True, steps_per_batch: int = 64) -> MatchResult:
     """Play ``episodes`` episodes in ``env`` (the same number in every sub-env) with TorchRL's
     collector and return their outcomes; ``groups`` are the game's groups in player order."""
-    n = int(np.prod(env.batch_size))
-    with torch.random.fork_rng():  # building it runs the policy once: no draw from the games'
-        collector = Collector(env, policy, frames_per_batch=n * steps_per_batch, total_frames=-1,
-                              exploration_type=_exploration(deterministic))
-    return _tally(collector, _Tally(episodes, n, groups, progress))
+    collector = match_collector(env, policy, deterministic=deterministic,
+                                steps_per_batch=steps_per_batch)
+    return _tally(collector, _Tally(episodes, int(np.prod(env.batch_size)), groups, progress))
 
 
 def play_in_workers(game: str, players: dict[str, Contestant], episodes: int, *, num_envs: int,
