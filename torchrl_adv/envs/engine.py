@@ -65,10 +65,13 @@ class GameBatch:
         self.goal, self.dense = np.zeros((n, 2)), np.zeros((n, 2))
         self.com_before = np.zeros((n, 2))
         self.bad_states = np.zeros(n, np.int64)
-        self.gather = tuple(self.layout.gather(game.segments[k], k) for k in range(2))
+        # Both observations in one gather: (2, dim) columns of the observation source, and the
+        # runs of observation positions that hold contact forces (clipped to [-1, 1]).
+        self.gather = np.stack([self.layout.gather(game.segments[k], k) for k in range(2)])
         cfrc = self.layout.offsets["cfrc_ext"]
-        self.clipped = tuple(np.flatnonzero((g >= cfrc.start) & (g < cfrc.stop))
-                             for g in self.gather)  # the contact forces in each observation
+        self.clipped = tuple(_runs(np.flatnonzero((g >= cfrc.start) & (g < cfrc.stop)))
+                             for g in self.gather)
+        self._costs: np.ndarray | None = None  # costs() of the recorded state, once computed
         self.ids = game.model_ids(backend.scene, self.layout)
         self.state = game.new_state(self)
 
@@ -78,6 +81,7 @@ class GameBatch:
     def record(self, ids=None) -> None:
         """Copy the backend's fields of the scenes ``ids`` (all by default) into the state."""
         n = len(self)
+        self._costs = None
         if ids is None:
             np.concatenate([self.fields[name].reshape(n, -1) for name in RAW_FIELD_NAMES],
                            axis=1, out=self.flat)
@@ -130,6 +134,7 @@ class GameBatch:
         if unstable.any():
             self.flat[unstable] = np.nan_to_num(self.flat[unstable], nan=0.0, posinf=0.0,
                                                 neginf=0.0)
+            self._costs = None
         self.game.fill_extras(self)
         self.goal[:] = 0.0
         self.dense[:] = self.game.dense_rewards(self)
@@ -162,19 +167,36 @@ class GameBatch:
         return self.flat[:, self.layout.com_x]
 
     def costs(self) -> np.ndarray:
-        """(n, 2) control cost plus contact cost of each player (terms of its entity class)."""
-        ctrl = self.flat[:, self.layout.ctrl]
-        cfrc = self.flat[:, self.layout.cfrc]
-        return np.stack([player.costs(ctrl[:, k], cfrc[:, k])
-                         for k, player in enumerate(self.game.players)], axis=1)
+        """(n, 2) control cost plus contact cost of each player (terms of its entity class);
+        computed once per recorded state (read only)."""
+        if self._costs is None:
+            ctrl = self.flat[:, self.layout.ctrl]
+            cfrc = self.flat[:, self.layout.cfrc]
+            self._costs = np.stack([player.costs(ctrl[:, k], cfrc[:, k])
+                                    for k, player in enumerate(self.game.players)], axis=1)
+            self._costs.flags.writeable = False
+        return self._costs
 
     # ---- observations ------------------------------------------------------------------------
-    def observations(self) -> tuple[np.ndarray, np.ndarray]:
-        """Both players' observations (n × dim, float32) for the current state; contact
-        forces clipped to [-1, 1]."""
-        observations = []
-        for gather, clipped in zip(self.gather, self.clipped):
-            observation = self.source[:, gather]
-            observation[:, clipped] = np.clip(observation[:, clipped], -1.0, 1.0)
-            observations.append(observation.astype(np.float32))
-        return tuple(observations)
+    def observations(self) -> np.ndarray:
+        """Both players' observations for the current state, ``(2, n, dim)`` float32; contact
+        forces clipped to [-1, 1]. Each player's ``(n, dim)`` block is column-major, the
+        layout NumPy gives a gather of columns: the policies' matrix products have always
+        seen it (a row-major input changes their last bits)."""
+        n, dim = len(self), self.gather.shape[1]
+        columns = np.empty((2, dim, n), np.float32)  # (player, observation entry, game)
+        np.copyto(columns.transpose(2, 0, 1), self.source[:, self.gather], casting="same_kind")
+        # Clipping after the cast gives the same numbers: rounding to float32 is monotonic
+        # and keeps ±1 exact.
+        for k, runs in enumerate(self.clipped):
+            for run in runs:
+                np.clip(columns[k, run], -1.0, 1.0, out=columns[k, run])
+        return columns.transpose(0, 2, 1)
+
+
+def _runs(positions: np.ndarray) -> tuple[slice, ...]:
+    """The sorted ``positions`` as slices of consecutive values."""
+    if not positions.size:
+        return ()
+    breaks = np.flatnonzero(np.diff(positions) != 1) + 1
+    return tuple(slice(int(run[0]), int(run[-1]) + 1) for run in np.split(positions, breaks))

@@ -69,6 +69,10 @@ class BansalEnv(EnvBase):
         self.action_dims = tuple(p.num_actions for p in self.game.players)
         self.ctrl_limits = tuple(p.ctrl_limit for p in self.game.players)
         self._num = n
+        self._ctrl_high = np.concatenate([np.full(dim, float(limit)) for dim, limit
+                                          in zip(self.action_dims, self.ctrl_limits)])
+        self._ctrl_low = -self._ctrl_high
+        self._ctrl_split = np.cumsum(self.action_dims)[:-1]
         self._make_specs()
         self._set_seed(seed)
 
@@ -158,9 +162,9 @@ class BansalEnv(EnvBase):
     # ---- step --------------------------------------------------------------------------------
     def controls(self, tensordict: TensorDictBase) -> np.ndarray:
         """The MuJoCo controls (num_envs × nu, clipped to the control range) of a step input."""
-        controls = np.empty((self._num, sum(self.action_dims)))
+        controls = np.empty((self._num, self._ctrl_low.size))
         start = 0
-        for g, dim, limit in zip(self.groups, self.action_dims, self.ctrl_limits):
+        for g, dim in zip(self.groups, self.action_dims):
             action = tensordict.get((g, "action"), None)
             if action is None:
                 raise KeyError(f"{self.game_name}: no action for group {g!r} "
@@ -169,13 +173,16 @@ class BansalEnv(EnvBase):
                 raise ValueError(
                     f"{self.game_name}: action of {g!r} has shape {tuple(action.shape)}, "
                     f"expected {(*self.batch_size, dim)}.")
-            action = action.detach().to("cpu", torch.float64).reshape(self._num, dim).numpy()
-            if not np.isfinite(action).all():
-                raise ValueError(f"{self.game_name}: non-finite action for group {g!r}: "
-                                 "check the policy producing it (NaN/inf are not clamped).")
-            np.clip(action, -limit, limit, out=controls[:, start:start + dim])
+            np.copyto(controls[:, start:start + dim],
+                      action.detach().cpu().reshape(self._num, dim).numpy())
             start += dim
-        return controls
+        if not np.isfinite(controls).all():
+            bad = [g for g, rows in zip(self.groups, np.split(controls, self._ctrl_split, 1))
+                   if not np.isfinite(rows).all()]
+            raise ValueError(f"{self.game_name}: non-finite action for group {bad[0]!r}: "
+                             "check the policy producing it (NaN/inf are not clamped).")
+        # float64 limits on float64 actions, as MuJoCo clamps them.
+        return np.clip(controls, self._ctrl_low, self._ctrl_high, out=controls)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         batch = self.batch
@@ -190,16 +197,21 @@ class BansalEnv(EnvBase):
         flags = {"done": torch.from_numpy(terminated | truncated).reshape(*B, 1),
                  "terminated": torch.from_numpy(terminated).reshape(*B, 1),
                  "truncated": torch.from_numpy(truncated).reshape(*B, 1)}
-        rewards = {"goal_reward": batch.goal.astype(np.float32),
-                   "dense_reward": batch.dense.astype(np.float32)}
+        # (part, player, game): goal, dense and their sum (the reward) as float32.
+        parts = np.empty((3 if with_reward else 2, 2, self._num), np.float32)
+        np.copyto(parts[0], batch.goal.T, casting="same_kind")
+        np.copyto(parts[1], batch.dense.T, casting="same_kind")
         if with_reward:
-            rewards["reward"] = rewards["goal_reward"] + rewards["dense_reward"]
+            np.add(parts[0], parts[1], out=parts[2])
+        parts = torch.from_numpy(parts).reshape(len(parts), 2, *B, 1)
+        observations = torch.from_numpy(batch.observations())
         out = {**flags, "winner": torch.from_numpy(batch.winner.copy()).reshape(B)}
-        for k, (g, obs) in enumerate(zip(self.groups, batch.observations())):
-            group = {"observation": torch.from_numpy(obs).reshape(*B, self.observation_dims[k]),
-                     **flags}
-            for key, values in rewards.items():
-                group[key] = torch.from_numpy(values[:, k]).reshape(*B, 1)
+        for k, g in enumerate(self.groups):
+            group = {"observation": observations[k].reshape(*B, self.observation_dims[k]),
+                     **flags,
+                     "goal_reward": parts[0, k], "dense_reward": parts[1, k]}
+            if with_reward:
+                group["reward"] = parts[2, k]
             # Every value is a new CPU tensor of the spec's shape: no validation needed (as in
             # TorchRL's GymLikeEnv).
             out[g] = TensorDict._new_unsafe(group, batch_size=B, device=here)
