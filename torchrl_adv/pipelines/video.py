@@ -1,6 +1,8 @@
 """MP4 videos of episodes (MuJoCo offscreen rendering through dm_control: EGL or OSMesa).
 
-The victim is drawn blue and its opponent red, as in the paper's snapshots.
+The victim is drawn blue and its opponent red, as in the paper's snapshots. Episodes play
+through ``env.rollout``, filmed by its callback, not TorchRL's ``VideoRecorder``: its MP4 writer
+(``CSVLogger``) needs torchcodec and FFmpeg's shared libraries (imageio-ffmpeg ships its own).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import numpy as np
 import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_adv.envs import GAMES, game_name
+from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.pipelines import matches
 from torchrl_adv.pipelines.runs import RunError
 
@@ -44,8 +46,6 @@ def record_pairing(game: str, victim: str, opponent: str, out_dir: str | os.Path
                    height: int = 360, width: int = 640, max_steps: int | None = None,
                    env_kwargs: dict | None = None) -> list[Path]:
     """Play ``episodes`` episodes of ``opponent`` against ``victim`` and write one MP4 each."""
-    from torchrl_adv.envs import roles
-
     game = game_name(game)
     victim_group, opponent_group = roles(game, victim_group)
     players = {
