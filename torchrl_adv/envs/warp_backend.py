@@ -21,7 +21,9 @@ Where the arrays live: on the CPU device, :meth:`WarpBackend.bind` gives zero-co
 of MuJoCo Warp's arrays. On a CUDA device it gives host copies (pinned memory), refreshed after
 every call: per control step, the controls go to the device (``nsim × nu`` floats) and the
 bound fields come back (``nsim ×`` the state matrix width, about 1.5k floats per scene for two
-humanoids), because the game rules are NumPy on the host.
+humanoids), because the game rules are NumPy on the host. The backend's own device work
+(writing states and controls, the bad-state test) is torch on MuJoCo Warp's arrays, zero-copy;
+the control step and the forward pass are replayed as Warp graphs once captured.
 
 MuJoCo Warp neither checks for bad states nor resets a world that meets one, as ``mj_step``
 does. After each control step this backend counts a world whose ``qpos``, ``qvel`` or ``qacc``
@@ -46,6 +48,7 @@ INSTALL_HINT = "pip install torchrl-adv[gpu]"
 # Contacts per world (pooled over the worlds) and constraint rows per world: the scenes meet
 # at most ~15 contacts and ~50 rows (two humanoids and a ball, random play), so 4x margin.
 NCONMAX, NJMAX = 64, 256
+EAGER_RUNS = 2  # runs of a MuJoCo Warp call before it is captured as a graph
 
 
 def import_mujoco_warp():
@@ -112,6 +115,8 @@ class WarpBackend(PhysicsBackend):
         self._model_fields: dict[str, np.ndarray] = {}  # per-scene model fields (host, exact)
         self._errors = np.zeros(nsim, np.int64)
         self._overflow_warned = False
+        self._graphs: dict[tuple, object] = {}  # captured MuJoCo Warp calls, by what they do
+        self._eager_runs: dict[tuple, int] = {}
         self._qpos, self._qvel = self._tensor("qpos"), self._tensor("qvel")
         self._qacc, self._ctrl = self._tensor("qacc"), self._tensor("ctrl")
         self._warmstart = self._tensor("qacc_warmstart")
@@ -156,11 +161,31 @@ class WarpBackend(PhysicsBackend):
             others = torch.ones(self.nsim, dtype=torch.bool, device=self._qpos.device)
             others[ids] = False
             keep = {name: self._tensors[name][others] for name in self._fields}
-        with self.wp.ScopedDevice(self.device):
-            self.mjw.forward(self.wmodel, self.wdata)
+        self._run(("forward",), lambda: self.mjw.forward(self.wmodel, self.wdata))
         if keep is not None:
             for name, values in keep.items():
                 self._tensors[name][others] = values
+
+    def _run(self, key: tuple, calls) -> None:
+        """Run ``calls()`` (MuJoCo Warp calls on the device) after the torch work before it:
+        eagerly the first times (the first loads the kernels), then as a Warp graph captured
+        once and replayed (on the CPU too: the Python launch overhead of the solver's
+        iterations goes, the numbers stay the same to the last bit). A capture costs about
+        three eager runs, so a call made only once or twice is never captured."""
+        if not self.on_cpu:
+            torch.cuda.synchronize(self.device)
+        with self.wp.ScopedDevice(self.device):
+            if key in self._graphs:
+                self.wp.capture_launch(self._graphs[key])
+            elif self._eager_runs.get(key, 0) >= EAGER_RUNS:
+                with self.wp.ScopedCapture(force_module_load=False) as capture:
+                    calls()
+                self._graphs[key] = capture.graph
+                self.wp.capture_launch(capture.graph)
+            else:
+                calls()
+                self._eager_runs[key] = self._eager_runs.get(key, 0) + 1
+            self.wp.synchronize_device(self.device)
 
     # ---- the interface -----------------------------------------------------------------------
     def set_state(self, ids, qpos, qvel):
@@ -171,10 +196,13 @@ class WarpBackend(PhysicsBackend):
         self._download()
 
     def step(self, ctrl, nstep):
-        self._ctrl.copy_(torch.as_tensor(ctrl, dtype=torch.float32), non_blocking=True)
-        with self.wp.ScopedDevice(self.device):
+        self._ctrl.copy_(torch.as_tensor(ctrl, dtype=torch.float32))
+
+        def substeps():
             for _ in range(nstep):
                 self.mjw.step(self.wmodel, self.wdata)
+
+        self._run(("step", nstep), substeps)
         self._reset_bad_worlds()
         self._download()
 
@@ -211,6 +239,7 @@ class WarpBackend(PhysicsBackend):
             per_world = self.wp.array(self._model_fields[name].astype(np.float32),
                                       dtype=field.dtype, device=self.device)
             setattr(self.wmodel, name, per_world)
+            self._graphs.clear()  # they read the shared field
         host = self._model_fields[name]
         index = index if isinstance(index, tuple) else (index,)
         ids = np.asarray(ids, dtype=np.int64)
