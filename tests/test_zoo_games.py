@@ -4,19 +4,36 @@
 from __future__ import annotations
 
 import pytest
+from torchrl.envs import Compose, InitTracker, TransformedEnv
 
 from torchrl_adv import envs, modules
+from torchrl_adv.modules.networks import network_class
+from torchrl_adv.modules.zoo import load_zoo_parameters
 from torchrl_adv.pipelines.score import score_pairing
 
 
 @pytest.mark.parametrize("game", sorted(envs.GAMES))
-def test_zoo_dimensions_match_the_games(game):
-    env = envs.make_env(game)
-    spec = modules.get_game(game)
-    assert env.groups == spec.groups
-    assert set(env.observation_dims) == {spec.obs_dim}
-    assert set(env.action_dims) == {spec.act_dim}
-    assert set(env.ctrl_limits) == {spec.action_bound}
+def test_zoo_networks_fit_what_the_built_env_emits(game, zoo_root):
+    """Each zoo file is a flat array with no shapes: its size, and the sample count that ends
+    its observation filter (equal to the return filter's count), place the filter exactly over
+    the observation the built env emits for that role; the loaded policy reads that observation
+    and writes an action of the env's action spec."""
+    env = envs.make_env(game, num_envs=2)
+    observed = env.reset()
+    for group in env.groups:
+        obs_dim = observed[group, "observation"].shape[-1]
+        action_shape = env.action_spec[group, "action"].shape
+        for name in modules.zoo_names(game, group):
+            flat = load_zoo_parameters(game, name, group, root=zoo_root)
+            kind = modules.get_zoo_entry(game, name).network
+            assert flat.size == network_class(kind).flat_size(obs_dim, action_shape[-1])
+            return_count, observation_count = flat[2], flat[3 + 2 * obs_dim]
+            assert observation_count == return_count > 0
+            policy = modules.make_policy(game, name, group, root=zoo_root)
+            playing = TransformedEnv(env, Compose(InitTracker(), *policy.primers()))
+            acted = policy.actor(playing.reset())
+            assert acted[group, "action"].shape == action_shape
+    env.close()
 
 
 def rates(game, victim, opponent, episodes, zoo):
