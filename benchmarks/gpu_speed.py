@@ -5,7 +5,8 @@ stepped through TorchRL's ``step_and_maybe_reset`` with both zoo players acting 
 ``ZooV1`` and opponent ``ZooO1`` of You Shall Not Pass by default, the networks on
 ``--device``); the same episodes (the state after the reset, the controls the players gave) are
 replayed with nothing but ``mujoco_warp.step`` on the same worlds: the physical limit, and the
-ratio of the two. Then, for each ``--attack-worlds`` count, the attack pipeline (TorchRL
+ratio of the two (the env's physics and the replay both run a control step as one captured
+Warp graph). Then, for each ``--attack-worlds`` count, the attack pipeline (TorchRL
 collector, GAE and PPO with the paper's settings, the adversary learning against ZooV1) trains
 for ``--batches`` batches of ``worlds x --rollout`` frames; its rate is the median frames per
 second of the batches after the first (collection and updates included).
@@ -69,7 +70,8 @@ def env_rate(game: str, players: dict, worlds: int, steps: int, device: str,
 
 def raw_rate(backend, start_state: dict, controls: np.ndarray, n_sub_steps: int) -> float:
     """Steps per second of ``mujoco_warp.step`` alone replaying ``controls`` on fresh worlds
-    of the same model from ``start_state`` (the controls are uploaded before the timing)."""
+    of the same model from ``start_state``: a control step's substeps as one Warp graph, as
+    MuJoCo Warp's own speed test runs them (the controls are uploaded before the timing)."""
     wp, mjw = import_mujoco_warp()
     steps, worlds = controls.shape[:2]
     with wp.ScopedDevice(backend.device):
@@ -77,14 +79,16 @@ def raw_rate(backend, start_state: dict, controls: np.ndarray, n_sub_steps: int)
                              njmax=backend.njmax)
         for name, values in start_state.items():
             getattr(data, name).assign(values.astype(np.float32))
-        uploaded = [wp.array(c.astype(np.float32), device=backend.device) for c in controls]
         mjw.forward(backend.wmodel, data)
+        with wp.ScopedCapture(force_module_load=False) as capture:
+            for _ in range(n_sub_steps):
+                mjw.step(backend.wmodel, data)
+        uploaded = [wp.array(c.astype(np.float32), device=backend.device) for c in controls]
         wp.synchronize_device(backend.device)
         begin = time.perf_counter()
         for ctrl in uploaded:
             wp.copy(data.ctrl, ctrl)
-            for _ in range(n_sub_steps):
-                mjw.step(backend.wmodel, data)
+            wp.capture_launch(capture.graph)
         wp.synchronize_device(backend.device)
     return worlds * steps / (time.perf_counter() - begin)
 
