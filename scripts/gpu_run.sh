@@ -12,10 +12,15 @@
 #   bash scripts/gpu_run.sh                      # stage; with all parts: install, then all steps
 #   bash scripts/gpu_run.sh fidelity speed       # stage, install if needed, those steps only
 #
+# A device call runs at most 10 minutes: after the calls that only carry parts, run
+# `fidelity speed` in one call and `attack` in the next (repeat `attack` to go on if it was
+# cut); the kernel cache in $GPU_STAGE saves the next calls the kernel compile.
+#
 # Steps: install, fidelity, speed, attack (all: every one, in that order). The attack resumes
 # from its checkpoint in $GPU_STAGE when a call is cut short (ATTACK_SECONDS, default 540 s).
 # Settings: ATTACK_WORLDS (1024), ATTACK_FRAMES (20000000), EVAL_EVERY (2000000),
-# FIDELITY_EPISODES (1000), SPEED_ARGS (extra arguments of gpu_speed.py).
+# FIDELITY_EPISODES (1000), SPEED_ARGS (arguments of gpu_speed.py; default: attacks at 1k, 4k
+# and 16k worlds).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 REPO=$PWD
@@ -105,7 +110,8 @@ EOF
 
 speed() {
     # shellcheck disable=SC2086
-    "$PYTHON" benchmarks/gpu_speed.py --zoo-root "$ZOO" ${SPEED_ARGS:-} | tee "$OUT/gpu_speed.txt"
+    "$PYTHON" benchmarks/gpu_speed.py --zoo-root "$ZOO" ${SPEED_ARGS:---attack-worlds 1024 4096 16384} \
+        | tee "$OUT/gpu_speed.txt"
 }
 
 attack() {  # 20M frames of YSNP against ZooV1; resumes where a cut call left it
