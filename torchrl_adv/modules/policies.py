@@ -149,15 +149,28 @@ def _lstm_module(lstm: nn.LSTM, group: str, input_name: str, output_name: str,
     )
 
 
+class _FirstOutputs(nn.Module):
+    """The first ``count`` outputs of ``module``."""
+
+    def __init__(self, module: nn.Module, count: int):
+        super().__init__()
+        self.module, self.count = module, count
+
+    def forward(self, *inputs):
+        return self.module(*inputs)[:self.count]
+
+
 def _mlp_modules(network: MlpPolicyNetwork, group: str, activations: bool, with_value: bool):
     observation = (group, "observation")
-    body = TensorDictModule(
-        nn.Sequential(network.obs_normalizer, network.policy),
-        in_keys=[observation],
-        out_keys=_keys(group, "loc", "scale", "activations"),
-    )
     kept = _keys(group, "loc", "scale", *(["activations"] if activations else []))
-    actor = _gaussian_actor(group, TensorDictSequential(body, selected_out_keys=kept))
+    # The branch's outputs beyond ``kept`` are dropped by the module itself: a
+    # TensorDictSequential selecting them cost more than the network (64 games).
+    body = TensorDictModule(
+        _FirstOutputs(nn.Sequential(network.obs_normalizer, network.policy), len(kept)),
+        in_keys=[observation],
+        out_keys=kept,
+    )
+    actor = _gaussian_actor(group, body)
     value = None
     if with_value:
         value = ValueOperator(
