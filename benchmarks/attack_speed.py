@@ -24,33 +24,43 @@ import tempfile
 import numpy as np
 import torch
 from env_speed import raw_batch, spread
+from torchrl.collectors import Collector
 
 from torchrl_adv.envs import roles
 from torchrl_adv.pipelines import attack, matches
 
 
 def record_attack_episodes(make, policy, steps: int):
-    """Play ``steps`` steps of the attack env ``make()`` with ``policy``: the model, the
-    sub-steps per control step, per step the games reset before it (ids, qpos, qvel, geom
-    sizes) and every game's controls (the input of :func:`env_speed.raw_batch`)."""
+    """Play ``steps`` steps of the attack env ``make()`` with ``policy`` through TorchRL's
+    ``Collector``, as the attack collects: the model, the sub-steps per control step, per step
+    the games reset before it (ids, qpos, qvel, geom sizes) and every game's controls (the
+    input of :func:`env_speed.raw_batch`)."""
     env = make(backend="loop", nthread=None)
     base = env.base_env
     batch = base.batch
+    reset_since_last_step = set(range(base.batch_size[0]))
+    log, controls = [], []
+    reset, step_controls = batch.reset, base.controls
 
-    def resets(ids):
-        return (ids, batch.fields["qpos"][ids].copy(), batch.fields["qvel"][ids].copy(),
-                batch.backend.model_field("geom_size")[ids].copy())
+    def recording_reset(ids, random_states):
+        reset(ids, random_states)
+        reset_since_last_step.update(int(i) for i in ids)
 
-    td = env.reset()
-    log, controls = [resets(np.arange(base.batch_size[0]))], []
-    with torch.no_grad():
-        for _ in range(steps):
-            td = policy(td)
-            controls.append(base.controls(td))
-            out, td = env.step_and_maybe_reset(td)
-            log.append(resets(np.flatnonzero(out["next", "done"].reshape(-1).numpy())))
-    env.close(raise_if_closed=False)
-    return batch.backend.model, base.game.n_sub_steps, log[:-1], np.stack(controls)
+    def recording_controls(tensordict):
+        ids = np.array(sorted(reset_since_last_step), dtype=np.int64)
+        reset_since_last_step.clear()
+        log.append((ids, batch.fields["qpos"][ids].copy(), batch.fields["qvel"][ids].copy(),
+                    batch.backend.model_field("geom_size")[ids].copy()))
+        controls.append(step_controls(tensordict).copy())
+        return controls[-1]
+
+    batch.reset, base.controls = recording_reset, recording_controls
+    frames = steps * base.batch_size[0]
+    collector = Collector(env, policy, frames_per_batch=frames, total_frames=frames)
+    for _ in collector:
+        pass
+    collector.shutdown()
+    return batch.backend.model, base.game.n_sub_steps, log, np.stack(controls)
 
 
 def attack_fps(game: str, make, victim, adversary_group: str, batches: int,
