@@ -17,7 +17,8 @@ import test_backends
 import test_games
 import torch
 
-from torchrl_adv.envs import make_env
+from torchrl_adv.envs import GAMES, GameBatch, make_env
+from torchrl_adv.envs.warp_backend import WarpBackend
 
 WARP = {"backend": "warp", "warp_device": "cpu", "solver": "Newton"}
 # float32 worlds against float64 scenes, a few steps from the same states: |warp - batch| stays
@@ -83,6 +84,20 @@ def test_unstable_physics_ends_without_winner_on_warp(monkeypatch):
     monkeypatch.setattr(test_backends, "make_env",
                         functools.partial(make_env, solver="Newton", warp_device="cpu"))
     test_backends.test_unstable_physics_ends_without_winner("warp")
+
+
+def test_an_overflow_of_the_constraint_arrays_ends_the_episode_without_winner():
+    """Arrays too small for a world's constraints (njmax=8 rows; two standing humanoids need
+    more): a warning, the world counted as a bad state, its episode over with no winner."""
+    game = GAMES["you_shall_not_pass"](solver="Newton")
+    batch = GameBatch(game, WarpBackend(game.compile(), 2, "cpu", njmax=8))
+    batch.reset([0, 1], [np.random.RandomState(seed) for seed in range(2)])
+    with (pytest.warns(RuntimeWarning, match="episode ends with no winner"),
+          pytest.warns(RuntimeWarning, match="overflowed MuJoCo Warp's arrays")):
+        while not batch.done.any():
+            batch.step(np.zeros((2, 2 * game.action_dim)))
+    assert batch.invalid.any() and (batch.winner[batch.invalid] == -1).all()
+    assert batch.backend.bad_state_counts().sum() >= 1
 
 
 def test_cpu_arrays_are_mujoco_warps_and_ring_radii_are_per_world():
