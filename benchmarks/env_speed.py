@@ -10,6 +10,11 @@ spread (min–max over the repetitions).
 
     python benchmarks/env_speed.py [--game NAME] [--num-envs 32] [--steps 300] [--repeats 5]
 
+With ``--round-robin`` raw ``mj_step`` is also timed one step of every game after the other,
+as a batch steps them (the caches' share of the gap: game after game keeps one game's data in
+the caches for all its steps), and a line per game gives that rate over game after game and
+the env's over it.
+
 Columns: ``loop/raw`` and ``batch1/raw`` (env at 1 thread over raw ``mj_step``);
 ``batch2/batch1`` (2-thread scaling of the env); ``batch2/raw2`` (env at 2 threads over raw
 2-thread ``mujoco.batch``). The last line is ``env_speed ratio=<worst batch1/raw>``.
@@ -89,6 +94,28 @@ def raw_mj_step(model, n_sub, log, controls) -> float:
     return elapsed
 
 
+def raw_round_robin(model, n_sub, log, controls) -> float:
+    """Seconds of ``mj_step`` alone over the recorded episodes, one step of every game after
+    the other (as a batch steps them: each game's data has left the caches by its next
+    step)."""
+    steps, num_envs = controls.shape[:2]
+    models = [copy.copy(model) for _ in range(num_envs)]
+    datas = [mujoco.MjData(m) for m in models]
+    elapsed = 0.0
+    for t in range(steps):
+        ids, qpos, qvel, geom_size = log[t]
+        for row, i in enumerate(ids):
+            datas[i].qpos[:], datas[i].qvel[:] = qpos[row], qvel[row]
+            models[i].geom_size[:] = geom_size[row]
+            mujoco.mj_forward(models[i], datas[i])
+        start = time.perf_counter()
+        for m, d, c in zip(models, datas, controls[t]):
+            d.ctrl[:] = c
+            mujoco.mj_step(m, d, nstep=n_sub)
+        elapsed += time.perf_counter() - start
+    return elapsed
+
+
 def raw_batch(model, n_sub, log, controls, nthread: int) -> float:
     """Seconds of ``mujoco.batch`` stepping alone over the recorded episodes."""
     steps, num_envs = controls.shape[:2]
@@ -120,6 +147,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--round-robin", action="store_true",
+                        help="also time raw mj_step one step of every game after the other "
+                             "(the caches' share of the gap), one line per game after the "
+                             "table")
     args = parser.parse_args()
     torch.set_num_threads(1)
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; "
@@ -127,7 +158,7 @@ def main() -> None:
     header = ("game", "raw/s", "loop/raw", "batch1/raw", "raw2/s", "batch2/batch1",
               "batch2/raw2")
     print("{:<19} {:>7} {:>16} {:>16} {:>7} {:>16} {:>16}".format(*header))
-    worst = []
+    worst, cache_lines = [], []
     for game in args.game or sorted(GAMES):
         actions = fixed_actions(game, args.num_envs, args.steps)
         model, n_sub, log, controls = record_episodes(game, args.num_envs, actions)
@@ -142,6 +173,9 @@ def main() -> None:
             rates["batch2"].append(frames / run_env(game, args.num_envs, actions, "batch",
                                                     args.threads))
             rates["raw2"].append(frames / raw_batch(model, n_sub, log, controls, args.threads))
+            if args.round_robin:
+                rates.setdefault("round_robin", []).append(
+                    frames / raw_round_robin(model, n_sub, log, controls))
         raw = np.asarray(rates["raw"]).reshape(-1, 2)  # the raw runs beside loop and batch1
         loop_ratio = np.asarray(rates["loop"]) / raw[:, 0]
         batch_ratio = np.asarray(rates["batch1"]) / raw[:, 1]
@@ -151,6 +185,13 @@ def main() -> None:
         print(f"{game:<19} {np.median(raw):>7.0f} {spread(loop_ratio):>16} "
               f"{spread(batch_ratio):>16} {np.median(rates['raw2']):>7.0f} "
               f"{spread(scaling):>16} {spread(batch2_ratio):>16}")
+        if args.round_robin:
+            round_robin = np.asarray(rates["round_robin"]) / raw[:, 1]
+            cache_lines.append(f"{game}: raw mj_step round-robin / game after game "
+                               f"{spread(round_robin)}; batch1 / round-robin "
+                               f"{spread(np.asarray(rates['batch1']) / rates['round_robin'])}")
+    for line in cache_lines:
+        print(line)
     print(f"load average {os.getloadavg()[0]:.2f}")
     print(f"env_speed ratio={min(worst):.3f}")
 
