@@ -2,8 +2,9 @@
 precision under the same solver, and the games' rules on it.
 
 Warp compiles its kernels at their first use and keeps them in its kernel cache
-(``$WARP_CACHE_PATH``, default ``~/.cache/warp``): this file takes about 150 s with an empty
-cache on a busy 2-core machine (100 s of it the first game), about 25 s with a warm one.
+(``$WARP_CACHE_PATH``, default ``~/.cache/warp``): this file takes about 100 s with an empty
+cache on a 2-core machine (65 s of it the first game; 150 s when the machine is busy), about
+25 s with a warm one.
 """
 
 from __future__ import annotations
