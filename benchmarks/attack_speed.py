@@ -24,7 +24,6 @@ import tempfile
 import numpy as np
 import torch
 from env_speed import raw_batch, spread
-from torchrl.collectors import Collector
 
 from torchrl_adv.envs import roles
 from torchrl_adv.pipelines import attack, matches
@@ -34,7 +33,8 @@ def record_attack_episodes(make, policy, steps: int):
     """Play ``steps`` steps of the attack env ``make()`` with ``policy`` through TorchRL's
     ``Collector``, as the attack collects: the model, the sub-steps per control step, per step
     the games reset before it (ids, qpos, qvel, geom sizes) and every game's controls (the
-    input of :func:`env_speed.raw_batch`)."""
+    input of :func:`env_speed.raw_batch`). The collector is the matches' one
+    (:func:`~torchrl_adv.pipelines.matches.match_collector`), stochastic like the attack's."""
     env = make(backend="loop", nthread=None)
     base = env.base_env
     batch = base.batch
@@ -55,10 +55,8 @@ def record_attack_episodes(make, policy, steps: int):
         return controls[-1]
 
     batch.reset, base.controls = recording_reset, recording_controls
-    frames = steps * base.batch_size[0]
-    collector = Collector(env, policy, frames_per_batch=frames, total_frames=frames)
-    for _ in collector:
-        pass
+    collector = matches.match_collector(env, policy, steps_per_batch=steps)
+    next(iter(collector))
     collector.shutdown()
     return batch.backend.model, base.game.n_sub_steps, log, np.stack(controls)
 
