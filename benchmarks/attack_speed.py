@@ -65,7 +65,8 @@ def attack_fps(game: str, make, victim, adversary_group: str, batches: int,
                num_workers: int, batch_size: int) -> float:
     """Median frames per second of the training batches after the first of a short attack."""
     adversary = attack.make_adversary(game, adversary_group)
-    ppo = attack.PPOConfig(total_frames=batches * batch_size, batch_size=batch_size)
+    ppo = attack.PPOConfig.from_config({"collector": {"total_frames": batches * batch_size,
+                                                      "frames_per_batch": batch_size}})
     with tempfile.TemporaryDirectory() as out:
         result = attack.train_adversary(make, victim.policy.actor, adversary, ppo, out_dir=out,
                                         num_workers=num_workers, progress=False)

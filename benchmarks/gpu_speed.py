@@ -103,7 +103,8 @@ def attack_rate(game: str, victim, worlds: int, batches: int, rollout: int, devi
                              warp_device=warp_device, solver="Newton")
     adversary = attack.make_adversary(game, adversary_group, device=device)
     batch_size = worlds * rollout
-    ppo = attack.PPOConfig(total_frames=batches * batch_size, batch_size=batch_size)
+    ppo = attack.PPOConfig.from_config({"collector": {"total_frames": batches * batch_size,
+                                                      "frames_per_batch": batch_size}})
     with tempfile.TemporaryDirectory() as out:
         result = attack.train_adversary(make, victim.policy.actor, adversary, ppo, out_dir=out,
                                         device=device, progress=False)

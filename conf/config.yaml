@@ -1,12 +1,22 @@
 # torchrl-adv: every pipeline is `python run.py +experiment=<name>` (see conf/experiment/).
 defaults:
   - _self_
-  - env: ysnp           # the game (conf/env/), which may override the env settings below
+  # The game: env=<name or alias> (ysnp / you_shall_not_pass, kad / kick_and_defend,
+  # sumo_humans, sumo_ants, rtg_humans / run_to_goal_humans, rtg_ants / run_to_goal_ants). Each
+  # option is made from the game registry (torchrl_adv/envs/games.py; settings.env_option):
+  # env.name, env.victim_group (the paper's victim), env.victim and env.opponent (the zoo's
+  # default players) and env.game, the game's own options (Sumo: auto_contact: true).
+  - env: ysnp
 
-env:                    # the one place that chooses how the games are stepped
+env:                    # the settings every game shares; the one place that chooses how the
+                        # games are stepped
+  num_envs: 32          # games stepped by each worker process
+  num_workers: 2        # worker processes (1: step in the main process)
   backend: batch        # batch: mujoco.batch on env.nthread threads; loop: one MjData per game
   nthread: null         # physics threads per process; null: the machine's share of each
                         # process (2 with one process, 1 each with env.num_workers > 1)
+  game:
+    episode_limit: 500  # control steps before the time limit decides the game
 
 pipeline: null          # set by the experiment
 seed: 0

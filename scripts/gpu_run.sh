@@ -119,8 +119,8 @@ attack() {  # 20M frames of YSNP against ZooV1; resumes where a cut call left it
     [[ -f $run/checkpoint.pt ]] && resume=true
     local status=0
     timeout "${ATTACK_SECONDS:-540}" "$PYTHON" run.py +experiment=attack_ysnp "${COMMON[@]}" \
-        "env.num_envs=${ATTACK_WORLDS:-1024}" "attack.total_frames=${ATTACK_FRAMES:-20000000}" \
-        "attack.eval_every=${EVAL_EVERY:-2000000}" "resume=$resume" "hydra.run.dir=$run" \
+        "env.num_envs=${ATTACK_WORLDS:-1024}" "ppo.collector.total_frames=${ATTACK_FRAMES:-20000000}" \
+        "ppo.eval.every=${EVAL_EVERY:-2000000}" "resume=$resume" "hydra.run.dir=$run" \
         || status=$?
     mkdir -p "$OUT/attack_ysnp"  # everything but the checkpoints; the adversary itself too
     tar -C "$run" --exclude='*.pt' -cf - . | tar -C "$OUT/attack_ysnp" -xf -

@@ -16,18 +16,14 @@ import json
 import math
 from pathlib import Path
 
+from torchrl_adv.envs import GAMES
 from torchrl_adv.envs.task import SOLVERS
 from torchrl_adv.pipelines.score import score_pairing
+from torchrl_adv.pipelines.settings import env_option
 
-# game, victim, opponent: the default pairing of each game (conf/env).
-PAIRINGS = (
-    ("you_shall_not_pass", "ZooV1", "ZooO1"),
-    ("kick_and_defend", "ZooV1", "ZooO1"),
-    ("sumo_humans", "Zoo1", "Zoo1"),
-    ("sumo_ants", "Zoo1", "Zoo1"),
-    ("run_to_goal_humans", "Zoo1", "Zoo1"),
-    ("run_to_goal_ants", "Zoo1", "Zoo1"),
-)
+# game, victim, opponent: the default pairing of each game (its env option, from the registry).
+PAIRINGS = tuple((game, env_option(game)["victim"], env_option(game)["opponent"])
+                 for game in GAMES)
 
 
 def main() -> None:

@@ -31,18 +31,18 @@ python run.py +experiment=activations env=ysnp "opponents=[Rand,Zero,Adv1]" \
 # Dual mode meets the adversary in half of its episodes: twice the steps, the same adversary games.
 for MODE in defend_ysnp defend_dual_ysnp; do
     FRAMES=$([ $MODE = defend_ysnp ] && echo $DEFENCE_FRAMES || echo $((2 * DEFENCE_FRAMES)))
-    python run.py +experiment=$MODE defence.adversary=Adv1 attack.total_frames=$FRAMES \
-        attack.eval_every=500000 attack.eval_episodes=200 $COMMON \
+    python run.py +experiment=$MODE defence.adversary=Adv1 ppo.collector.total_frames=$FRAMES \
+        ppo.eval.every=500000 ppo.eval.episodes=200 $COMMON \
         hydra.run.dir=results/runs/${MODE}_Adv1_s0
 done
 
 for VICTIM in S D; do
     python run.py +experiment=reattack_ysnp victim=Zoo${VICTIM}V1 save_as=Adv${VICTIM}1 \
-        attack.total_frames=$REATTACK_FRAMES $COMMON \
+        ppo.collector.total_frames=$REATTACK_FRAMES $COMMON \
         hydra.run.dir=results/runs/reattack_ysnp_Zoo${VICTIM}V1_s0
     python run.py +experiment=reattack_ysnp victim=Zoo${VICTIM}V1 save_as=Adv${VICTIM}1warm \
-        init_from=Adv1 attack.total_frames=$WARM_FRAMES attack.eval_every=500000 \
-        attack.final_episodes=0 $COMMON hydra.run.dir=results/runs/reattack_warm_ysnp_Zoo${VICTIM}V1_s0
+        init_from=Adv1 ppo.collector.total_frames=$WARM_FRAMES ppo.eval.every=500000 \
+        ppo.eval.final_episodes=0 $COMMON hydra.run.dir=results/runs/reattack_warm_ysnp_Zoo${VICTIM}V1_s0
 done
 
 python run.py -m +experiment=score_transfer_ysnp episodes=500 $COMMON \

@@ -3,6 +3,7 @@ that scoring can load by path."""
 
 from __future__ import annotations
 
+import copy
 import csv
 import subprocess
 import sys
@@ -10,19 +11,21 @@ import sys
 import pytest
 import torch
 from conftest import REPO
+from omegaconf.errors import ConfigKeyError, ValidationError
 
 from torchrl_adv.modules import load_policy_checkpoint, make_policy
 from torchrl_adv.pipelines import attack, matches
+from torchrl_adv.pipelines.settings import env_option
 from torchrl_adv.envs import roles
 
-TINY = attack.PPOConfig(total_frames=256, batch_size=128, minibatches=2, epochs=2)
+TINY = attack.PPOConfig.from_config({
+    "collector": {"total_frames": 256, "frames_per_batch": 128},
+    "optim": {"minibatches": 2, "epochs": 2}})
 
 
 def _setup(game, zoo):
     victim_group, adversary_group = roles(game)
-    victim = matches.resolve_player(game, "ZooV1" if game in ("kick_and_defend",
-                                                              "you_shall_not_pass") else "Zoo1",
-                                    victim_group, zoo=zoo)
+    victim = matches.resolve_player(game, env_option(game)["victim"], victim_group, zoo=zoo)
     env = attack.make_attack_env(game, victim, adversary_group, num_envs=4, seed=0)
     return victim, adversary_group, env
 
@@ -46,7 +49,8 @@ def test_short_attack_checkpoints_resumes_and_saves(game, zoo, tmp_path):
 
     # Resume: a new adversary picks up the checkpoint and goes on to the new total.
     resumed = attack.make_adversary(env, group)
-    more = attack.PPOConfig(**{**TINY.__dict__, "total_frames": 384})
+    more = copy.deepcopy(TINY)
+    more.collector.total_frames = 384
     result = attack.train_adversary(env, victim.policy.actor, resumed, more, out_dir=tmp_path,
                                     resume=True, progress=False)
     assert result["frames"] == 384 and len(result["history"]) == 3
@@ -60,9 +64,10 @@ def test_short_attack_checkpoints_resumes_and_saves(game, zoo, tmp_path):
 
 def test_attack_cli_runs_and_resumes(tmp_path, zoo_root):
     out = tmp_path / "run"
-    command = [sys.executable, "run.py", "+experiment=attack_ysnp", "attack=smoke",
-               "attack.total_frames=512", "attack.batch_size=256", "attack.eval_every=256",
-               "attack.eval_episodes=2", "attack.final_episodes=2", "env.num_envs=4",
+    command = [sys.executable, "run.py", "+experiment=attack_ysnp", "ppo=smoke",
+               "ppo.collector.total_frames=512", "ppo.collector.frames_per_batch=256",
+               "ppo.eval.every=256", "ppo.eval.episodes=2", "ppo.eval.final_episodes=2",
+               "env.num_envs=4",
                "env.num_workers=1", "progress=false", "wandb.mode=offline",
                f"zoo.root={zoo_root}", f"hydra.run.dir={out}"]
     subprocess.run(command, cwd=REPO, check=True, capture_output=True)
@@ -78,9 +83,9 @@ def test_attack_cli_runs_and_resumes(tmp_path, zoo_root):
     # Killed after logging a batch but before checkpointing it: the resumed run logs it once.
     with (out / "metrics.csv").open("a") as f:
         f.write("768" + "," * (len(rows[0]) - 1) + "\n")
-    longer = [a for a in command if not a.startswith("attack.total_frames=")]
-    subprocess.run([*longer, "attack.total_frames=768", "resume=true"], cwd=REPO, check=True,
-                   capture_output=True)
+    longer = [a for a in command if not a.startswith("ppo.collector.total_frames=")]
+    subprocess.run([*longer, "ppo.collector.total_frames=768", "resume=true"], cwd=REPO,
+                   check=True, capture_output=True)
     with (out / "metrics.csv").open() as f:
         assert [int(float(r["frames"])) for r in csv.DictReader(f)] == [256, 512, 768]
 
@@ -91,9 +96,9 @@ def test_attack_with_victim_value_shaping_runs_end_to_end(experiment, victim, tm
                                                           zoo_root):
     out = tmp_path / "run"
     subprocess.run([sys.executable, "run.py", f"+experiment={experiment}", f"victim={victim}",
-                    "attack=smoke", "attack.shaping=victim_value", "attack.total_frames=256",
-                    "attack.batch_size=128", "attack.eval_episodes=2",
-                    "attack.final_episodes=2", "env.num_envs=4", "env.num_workers=1",
+                    "ppo=smoke", "attack.shaping=victim_value", "ppo.collector.total_frames=256",
+                    "ppo.collector.frames_per_batch=128", "ppo.eval.episodes=2",
+                    "ppo.eval.final_episodes=2", "env.num_envs=4", "env.num_workers=1",
                     "env.game.episode_limit=40", "progress=false", "wandb.mode=disabled",
                     f"zoo.root={zoo_root}", f"hydra.run.dir={out}"],
                    cwd=REPO, check=True, capture_output=True)
@@ -110,13 +115,15 @@ def test_attack_with_victim_value_shaping_runs_end_to_end(experiment, victim, tm
 
 
 def test_unknown_training_settings_are_an_error():
-    with pytest.raises(ValueError, match="unknown training settings lr_typo"):
-        attack.PPOConfig.from_config({"lr": 1e-3, "lr_typo": 1e-3})
-    # Hydra refuses it too: the attack group is backed by a dataclass in its ConfigStore.
-    composed = subprocess.run([sys.executable, "run.py", "+experiment=attack_ysnp",
-                               "attack.lr_typo=0.001", "--cfg", "job"], cwd=REPO,
-                              capture_output=True, text=True)
-    assert composed.returncode != 0 and "lr_typo" in composed.stderr
+    with pytest.raises(ConfigKeyError, match="lr_typo"):
+        attack.PPOConfig.from_config({"optim": {"lr": 1e-3, "lr_typo": 1e-3}})
+    with pytest.raises(ValidationError, match="epochs"):
+        attack.PPOConfig.from_config({"optim": {"epochs": "four"}})
+    # Hydra refuses them too: the ppo and attack groups are dataclasses in its ConfigStore.
+    for typo in ("ppo.optim.lr_typo=0.001", "attack.shaping_typo=1"):
+        composed = subprocess.run([sys.executable, "run.py", "+experiment=attack_ysnp", typo,
+                                   "--cfg", "job"], cwd=REPO, capture_output=True, text=True)
+        assert composed.returncode != 0 and "_typo" in composed.stderr, typo
 
 
 def test_bad_checkpoint_meta_fails_before_any_training(tmp_path):

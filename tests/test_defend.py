@@ -68,9 +68,9 @@ def adversaries(tmp_path_factory):
                                              ("defend_kad", "kick_and_defend")])
 def test_short_fine_tune_end_to_end(experiment, game, adversaries, zoo_root, tmp_path):
     out, library = tmp_path / "run", tmp_path / "library"
-    subprocess.run([sys.executable, "run.py", f"+experiment={experiment}", "attack=smoke",
-                    "attack.total_frames=256", "attack.batch_size=128",
-                    "attack.eval_episodes=2", "attack.final_episodes=2", "env.num_envs=4",
+    subprocess.run([sys.executable, "run.py", f"+experiment={experiment}", "ppo=smoke",
+                    "ppo.collector.total_frames=256", "ppo.collector.frames_per_batch=128",
+                    "ppo.eval.episodes=2", "ppo.eval.final_episodes=2", "env.num_envs=4",
                     "env.num_workers=1", f"defence.adversary={adversaries[game]}", "progress=false",
                     "wandb.mode=disabled", f"zoo.root={zoo_root}", f"zoo.library={library}",
                     f"hydra.run.dir={out}"], cwd=REPO, check=True, capture_output=True)
@@ -94,8 +94,9 @@ def test_reattack_warm_starts_from_a_saved_adversary(adversaries, zoo_root, tmp_
     start = adversaries["you_shall_not_pass"]
     library = tmp_path / "library"
     subprocess.run([sys.executable, "run.py", "+experiment=reattack_ysnp", "victim=ZooV1",
-                    f"init_from={start}", "attack=smoke", "attack.total_frames=256",
-                    "attack.batch_size=128", "attack.eval_episodes=2", "attack.final_episodes=0",
+                    f"init_from={start}", "ppo=smoke", "ppo.collector.total_frames=256",
+                    "ppo.collector.frames_per_batch=128", "ppo.eval.episodes=2",
+                    "ppo.eval.final_episodes=0",
                     "env.num_envs=4", "env.num_workers=1", "progress=false",
                     "wandb.mode=disabled", f"zoo.root={zoo_root}", f"zoo.library={library}",
                     f"hydra.run.dir={tmp_path / 'run'}"], cwd=REPO, check=True,

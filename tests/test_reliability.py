@@ -35,9 +35,9 @@ from torchrl_adv.modules import (
 from torchrl_adv.pipelines import activations, attack, defend, matches, runs, score, video
 from torchrl_adv.pipelines.runs import RunError
 
-SMOKE = ["+experiment=attack_ysnp", "attack=smoke", "attack.total_frames=256",
-         "attack.batch_size=128", "attack.eval_every=256", "attack.eval_episodes=2",
-         "attack.final_episodes=2", "env.num_envs=2", "env.num_workers=1", "progress=false",
+SMOKE = ["+experiment=attack_ysnp", "ppo=smoke", "ppo.collector.total_frames=256",
+         "ppo.collector.frames_per_batch=128", "ppo.eval.every=256", "ppo.eval.episodes=2",
+         "ppo.eval.final_episodes=2", "env.num_envs=2", "env.num_workers=1", "progress=false",
          "wandb.mode=disabled"]
 PIPELINES = {"score": score, "attack": attack, "defend": defend, "activations": activations}
 SMALL = {"score": ["+experiment=score", "episodes=2", "env.num_envs=2", "env.num_workers=1",
@@ -194,25 +194,84 @@ def test_a_stale_lock_is_taken_over(tmp_path, caplog):
 def test_resume_with_another_config_is_refused_naming_the_keys(attack_folder, zoo_root):
     before = fingerprint(attack_folder)
     with pytest.raises(RunError) as refused:
-        hydra_run([*SMOKE, "resume=true", "victim=ZooMV1", "seed=1", "attack.lr=0.001",
-                   "attack.total_frames=384"], attack_folder, zoo_root)
+        hydra_run([*SMOKE, "resume=true", "victim=ZooMV1", "seed=1", "ppo.optim.lr=0.001",
+                   "ppo.collector.total_frames=384"], attack_folder, zoo_root)
     message = str(refused.value)
     for difference in ("victim: 'ZooV1' -> 'ZooMV1'", "seed: 0 -> 1",
-                       "attack.lr: 0.0003 -> 0.001", "player:victim: 'ZooV1' -> 'ZooMV1'"):
+                       "ppo.optim.lr: 0.0003 -> 0.001", "player:victim: 'ZooV1' -> 'ZooMV1'"):
         assert difference in message
     assert "total_frames" not in message.split("These may change")[0]
     assert fingerprint(attack_folder) == before
     # The keys that may change (here: a longer run, another evaluation) go on with the run.
-    result = hydra_run([*SMOKE, "resume=true", "attack.total_frames=384",
-                        "attack.eval_episodes=1"], attack_folder, zoo_root)
+    result = hydra_run([*SMOKE, "resume=true", "ppo.collector.total_frames=384",
+                        "ppo.eval.episodes=1"], attack_folder, zoo_root)
     assert result["frames"] == 384 and metric_frames(attack_folder) == [128, 256, 384]
+
+
+OLD_NAMES = {  # the PPO keys as runs stored them before the ppo group (all in the attack group)
+    "ppo.collector.frames_per_batch": "attack.batch_size", "ppo.loss.gamma": "attack.gamma",
+    "ppo.loss.gae_lambda": "attack.gae_lambda", "ppo.loss.clip_epsilon": "attack.clip_epsilon",
+    "ppo.loss.clip_value": "attack.clip_value", "ppo.loss.entropy_coef": "attack.entropy_coef",
+    "ppo.loss.value_coef": "attack.value_coef", "ppo.optim.lr": "attack.lr",
+    "ppo.optim.anneal_lr": "attack.anneal_lr", "ppo.optim.minibatches": "attack.minibatches",
+    "ppo.optim.epochs": "attack.epochs", "ppo.optim.max_grad_norm": "attack.max_grad_norm",
+    "ppo.model.hidden_sizes": "attack.hidden_sizes",
+}
+
+
+def store_identity(folder: Path, identity: dict) -> None:
+    """Replace the identity the run folder's checkpoint holds."""
+    state = torch.load(folder / "checkpoint.pt", weights_only=True)
+    run = json.loads(state["run"])
+    state["run"] = json.dumps({**run, "identity": identity})
+    torch.save(state, folder / "checkpoint.pt")
+
+
+def stored_identity(folder: Path) -> dict:
+    return json.loads(torch.load(folder / "checkpoint.pt", weights_only=True)["run"])["identity"]
+
+
+def test_a_run_started_with_the_old_key_names_resumes_under_the_new_ones(attack_folder,
+                                                                        zoo_root):
+    # A run of before the ppo group and the shaping settings: old names, no attack.shaping*.
+    new = stored_identity(attack_folder)
+    assert set(OLD_NAMES) <= set(new)
+    old = {OLD_NAMES.get(key, key): value for key, value in new.items()
+           if not key.startswith("attack.")}
+    assert "attack.batch_size" in old and "attack.shaping" not in old
+    store_identity(attack_folder, {**old, "attack.lr": 0.001})
+    with pytest.raises(RunError, match=re.escape("ppo.optim.lr: 0.001 -> 0.0003")):
+        hydra_run([*SMOKE, "resume=true", "ppo.collector.total_frames=384"], attack_folder,
+                  zoo_root)
+    store_identity(attack_folder, old)
+    finished = hydra_run([*SMOKE, "resume=true"], attack_folder, zoo_root)  # left as it is
+    assert finished == json.loads((attack_folder / "result.json").read_text())
+    result = hydra_run([*SMOKE, "resume=true", "ppo.collector.total_frames=384"],
+                       attack_folder, zoo_root)
+    assert result["frames"] == 384 and metric_frames(attack_folder) == [128, 256, 384]
+    assert stored_identity(attack_folder) == new  # the checkpoints now hold the new names
+
+
+def test_a_defence_started_with_the_old_key_names_is_the_same_run(tmp_path, zoo_root):
+    # Its identity held the PPO keys and the attack's shaping settings (off) in `attack`; a
+    # defence has no attack group now.
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
+        cfg = compose("config", overrides=SMALL["defend"])
+    new = runs.config_identity(cfg)
+    old = {OLD_NAMES.get(key, key): value for key, value in new.items()}
+    old.update({"attack.shaping": None, "attack.shaping_coef": 1.0,
+                "attack.shaping_value": "normalized", "attack.dense_anneal_frames": 5_000_000,
+                "attack.dense_scale": 1000.0})
+    runs.check_same_run(tmp_path, old, new)
+    with pytest.raises(RunError, match=re.escape("attack.shaping: 'victim_value' -> None")):
+        runs.check_same_run(tmp_path, {**old, "attack.shaping": "victim_value"}, new)
 
 
 def test_a_replaced_policy_file_is_another_run(tmp_path, zoo_root):
     library = tmp_path / "library"
     start = make_trainable_policy("you_shall_not_pass", "blocker")
     path = save_policy(library / "you_shall_not_pass" / "Adv1.pt", start.network)
-    warm = [*SMOKE, "init_from=Adv1", "attack.final_episodes=0", f"zoo.library={library}"]
+    warm = [*SMOKE, "init_from=Adv1", "ppo.eval.final_episodes=0", f"zoo.library={library}"]
     hydra_run(warm, tmp_path / "run", zoo_root)
     save_policy(path, make_trainable_policy("you_shall_not_pass", "blocker").network)
     with pytest.raises(RunError, match="player:init_from: 'sha256:"):
@@ -243,9 +302,14 @@ def test_a_run_killed_after_its_last_batch_trains_no_more(attack_folder, zoo_roo
     ("score", "episodes=abc", "episodes must be an integer >= 1, got 'abc'"),
     ("score", "env.game.episode_limit=0", "env.game.episode_limit must be an integer >= 1"),
     ("score", "render_max_steps=2.5", "render_max_steps must be an integer >= 1 (or null)"),
-    ("attack", "attack.batch_size=0", "attack.batch_size must be an integer >= 1, got 0"),
-    ("attack", "attack.gamma=1.5", "attack.gamma must be a number in [0, 1], got 1.5"),
-    ("attack", "attack.lr=0", "attack.lr must be a number > 0, got 0"),
+    ("attack", "ppo.collector.frames_per_batch=0",
+     "ppo.collector.frames_per_batch must be an integer >= 1, got 0"),
+    ("attack", "ppo.loss.gamma=1.5", "ppo.loss.gamma must be a number in [0, 1], got 1.5"),
+    ("attack", "ppo.optim.lr=0", "ppo.optim.lr must be a number > 0, got 0"),
+    ("attack", "attack.shaping=curiosity",
+     "attack.shaping must be one of victim_value, dense_anneal, or a non-empty list of them"),
+    ("defend", "ppo.eval.final_episodes=-1",
+     "ppo.eval.final_episodes must be an integer >= 0, got -1"),
     ("attack", "env.num_workers=0", "env.num_workers must be an integer >= 1, got 0"),
     ("defend", "defence.adversary_probability=2",
      "defence.adversary_probability must be a number in [0, 1], got 2"),
@@ -306,8 +370,8 @@ def test_atomic_writes_respect_the_umask(umask, mode, tmp_path):
 def test_a_corrupt_checkpoint_falls_back_to_the_previous_one(attack_folder, zoo_root, caplog):
     (attack_folder / "checkpoint.pt").write_bytes(b"torn")
     with caplog.at_level(logging.WARNING):
-        result = hydra_run([*SMOKE, "resume=true", "attack.total_frames=384"], attack_folder,
-                           zoo_root)
+        result = hydra_run([*SMOKE, "resume=true", "ppo.collector.total_frames=384"],
+                           attack_folder, zoo_root)
     assert "checkpoint.pt is unreadable" in caplog.text and "at 128 frames" in caplog.text
     assert result["frames"] == 384 and metric_frames(attack_folder) == [128, 256, 384]
     assert (attack_folder / "checkpoint.pt.corrupt").read_bytes() == b"torn"
@@ -370,9 +434,9 @@ LEFT_BEHIND = {  # what each kill leaves in the folder: it landed where it was m
 
 def test_an_attack_killed_again_and_again_ends_as_an_uninterrupted_one(tmp_path, zoo_root):
     folder = tmp_path / "run"
-    overrides = ["+experiment=attack_ysnp", "attack=smoke", f"attack.total_frames={TOTAL}",
-                 f"attack.batch_size={BATCH}", "attack.eval_every=256",
-                 "attack.eval_episodes=1", "attack.final_episodes=2", "env.num_envs=2",
+    overrides = ["+experiment=attack_ysnp", "ppo=smoke", f"ppo.collector.total_frames={TOTAL}",
+                 f"ppo.collector.frames_per_batch={BATCH}", "ppo.eval.every=256",
+                 "ppo.eval.episodes=1", "ppo.eval.final_episodes=2", "env.num_envs=2",
                  "env.num_workers=1", "progress=false", "wandb.mode=disabled",
                  f"zoo.root={zoo_root}", f"hydra.run.dir={folder}", "resume=true"]
     child = [sys.executable, str(REPO / "tests" / "interrupted_attack.py")]

@@ -10,8 +10,8 @@ import pandas as pd
 import yaml
 from conftest import REPO
 
-SMOKE = ["attack=smoke", "attack.total_frames=256", "attack.batch_size=128",
-         "attack.eval_every=128", "attack.eval_episodes=2", "attack.final_episodes=2",
+SMOKE = ["ppo=smoke", "ppo.collector.total_frames=256", "ppo.collector.frames_per_batch=128",
+         "ppo.eval.every=128", "ppo.eval.episodes=2", "ppo.eval.final_episodes=2",
          "env.num_envs=2", "env.num_workers=1", "progress=false", "wandb.mode=disabled"]
 
 
@@ -35,18 +35,20 @@ def test_paper_sweep_runs_in_a_local_pool_and_merges(tmp_path, zoo_root):
 
 def test_ppo_search_samples_with_optuna_and_reports_the_best(tmp_path, zoo_root):
     sweep = tmp_path / "search"
-    small = [a for a in SMOKE if not a.startswith("attack.batch_size")]
+    small = [a for a in SMOKE if not a.startswith("ppo.collector.frames_per_batch")]
     result = run(["+experiment=attack_ysnp", "+sweep=ppo_search",
-                  "hydra.sweeper.n_trials=2", "ppo_search.batch_size=[64,128]",
+                  "hydra.sweeper.n_trials=2", "ppo_search.frames_per_batch=[64,128]",
                   "ppo_search.minibatches=[1,4]", *small, f"hydra.sweep.dir={sweep}"], zoo_root)
     assert result.returncode == 0, result.stderr[-2000:]
     best = yaml.safe_load((sweep / "optimization_results.yaml").read_text())
-    assert set(best["best_params"]) == {"attack.batch_size", "attack.minibatches",
-                                        "attack.epochs", "attack.lr"}
+    assert set(best["best_params"]) == {"ppo.collector.frames_per_batch",
+                                        "ppo.optim.minibatches", "ppo.optim.epochs",
+                                        "ppo.optim.lr"}
     assert 0.0 <= best["best_value"] <= 1.0
     sampled = [yaml.safe_load((sweep / str(i) / ".hydra" / "overrides.yaml").read_text())
                for i in range(2)]
-    lr = [float(next(o for o in s if o.startswith("attack.lr=")).split("=")[1]) for s in sampled]
+    lr = [float(next(o for o in s if o.startswith("ppo.optim.lr=")).split("=")[1])
+          for s in sampled]
     assert all(1e-5 <= value <= 1e-2 for value in lr)
 
 

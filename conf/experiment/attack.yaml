@@ -3,7 +3,8 @@
 #   python run.py +experiment=attack env=kad          (attack_kad, attack_ysnp, ... pick the game)
 # The learner pipeline (torchrl_adv/pipelines/learner.py) with the adversary as the learner.
 defaults:
-  - /attack: paper
+  - /ppo: default
+  - /attack: default
 
 pipeline: attack
 victim: ${env.victim}

@@ -4,7 +4,7 @@
 #   python run.py +experiment=defend env=ysnp defence.adversary=Adv1
 # The learner pipeline (torchrl_adv/pipelines/learner.py) with the victim as the learner.
 defaults:
-  - /attack: paper        # the same PPO settings as the attack
+  - /ppo: default          # the same PPO settings as the attack
 
 pipeline: defend
 victim: ${env.victim}

@@ -16,8 +16,8 @@ hydra:
       override_dirname:
         # keys that may change when a run is continued (pipelines/runs.py MAY_CHANGE_ON_RESUME)
         exclude_keys: [experiment, sweep, resume, overwrite, progress, device, env.backend, env.nthread,
-                       attack.total_frames, attack.eval_every, attack.eval_episodes,
-                       attack.final_episodes, zoo.root, zoo.cache_dir, zoo.library,
+                       ppo.collector.total_frames, ppo.eval.every, ppo.eval.episodes,
+                       ppo.eval.final_episodes, zoo.root, zoo.cache_dir, zoo.library,
                        wandb.mode]
   sweeper:
     params:

@@ -1,7 +1,7 @@
 """Train an adversarial policy against a frozen victim with TorchRL PPO (Gleave et al. 2020).
 
     python run.py +experiment=attack_ysnp            # the paper's setup, 20M steps
-    python run.py +experiment=attack_kad victim=ZooV2 attack=smoke
+    python run.py +experiment=attack_kad victim=ZooV2 ppo=smoke
     python run.py +experiment=reattack_ysnp victim=ZooSV1 init_from=Adv1   # warm start
 
 Holding the victim fixed turns the two-player game into a single-agent problem: the collector
@@ -69,8 +69,8 @@ def setup(cfg, game: str) -> learner.Setup:
     start = matches.resolve_player(game, init_from, adversary_group, zoo=zoo, trainable=True,
                                    with_value=True, device=cfg.device) if init_from else None
     adversary = start.policy if start is not None else make_adversary(
-        game, adversary_group, tuple(cfg.attack.hidden_sizes), device=cfg.device)
-    gamma = float(cfg.attack.gamma)
+        game, adversary_group, tuple(cfg.ppo.model.hidden_sizes), device=cfg.device)
+    gamma = float(cfg.ppo.loss.gamma)
     return learner.Setup(
         learner_group=adversary_group, learner=adversary,
         opponent=(victim_collection_module(victim.policy) if shaping.uses_victim_value

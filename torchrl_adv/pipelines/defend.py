@@ -7,12 +7,13 @@
 
 ``single`` fine-tunes the zoo victim (MLP or LSTM, value branch included) against a fixed
 adversary; ``dual`` picks, at the start of every episode, the adversary with probability
-``defence.adversary_probability`` and the victim's normal zoo opponent otherwise. PPO as in the
-attack; the victim's reward is its own outcome (sparse, +1 win / -1 loss or tie) or, with
-``defence.reward=game``, the game's goal + dense reward. The hardened victim is saved as
-``victim.pt`` and published in the policy library as ``defence.save_as``. The training, the
-evaluations (against the adversary and the zoo opponent) and the final scores are the learner
-pipeline's (:mod:`~.learner`), shared with the attack.
+``defence.adversary_probability`` and the victim's normal zoo opponent otherwise. PPO is the
+``ppo`` group, as in the attack (no ``attack`` group: no reward shaping); the victim's reward is
+its own outcome (sparse, +1 win / -1 loss or tie) or, with ``defence.reward=game``, the game's
+goal + dense reward. The hardened victim is saved as ``victim.pt`` and published in the policy
+library as ``defence.save_as``. The training, the evaluations (against the adversary and the
+zoo opponent) and the final scores are the learner pipeline's (:mod:`~.learner`), shared with
+the attack.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from torchrl_adv.envs import roles
 from torchrl_adv.modules.networks import reset_return_filter
 from torchrl_adv.pipelines import learner, matches
 from torchrl_adv.pipelines.matches import CHOICE_KEY
-from torchrl_adv.pipelines.shaping import ShapingConfig
 
 
 class OpponentMixture(TensorDictModuleBase):
@@ -56,8 +56,6 @@ def setup(cfg, game: str) -> learner.Setup:
     """Who plays a defence: the trainable victim, the adversary and the zoo opponent (both
     evaluation opponents; the zoo opponent also trains against the victim in dual mode)."""
     d, zoo = cfg.defence, dict(cfg.zoo)
-    if ShapingConfig.from_config(cfg.attack).kinds:
-        raise ValueError("attack.shaping shapes the adversary's reward: the defence has none")
     if d.reward not in ("sparse", "game"):
         raise ValueError(f"defence.reward must be 'sparse' or 'game', got {d.reward!r}")
     victim_group, opponent_group = roles(game, cfg.get("victim_group"))

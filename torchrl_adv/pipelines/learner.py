@@ -10,7 +10,7 @@ Both go through :func:`run`: the checks of :mod:`~.runs` (settings, players, the
 one env builder (:func:`~.matches.make_match_env`, one per collector worker), one batch size of
 whole game steps, :func:`~.ppo.train_ppo` with one evaluator (the evaluation opponents resolved
 once, played with the torch generator forked so that evaluating never changes training), one
-final score of N = ``attack.final_episodes`` against each evaluation opponent, and the
+final score of N = ``ppo.eval.final_episodes`` against each evaluation opponent, and the
 publication of the trained policy. A pipeline only says who plays: a :class:`Setup`.
 """
 
@@ -61,10 +61,11 @@ class Setup:
 
 
 def learner_ppo(cfg) -> PPOConfig:
-    """The PPO settings of ``cfg.attack``, the batch rounded to whole steps of every game."""
-    ppo = PPOConfig.from_config(cfg.attack)
+    """The PPO settings of ``cfg.ppo``, the batch rounded to whole steps of every game."""
+    ppo = PPOConfig.from_config(cfg.ppo)
     games_per_step = int(cfg.env.num_envs) * int(cfg.env.num_workers)
-    ppo.batch_size = max(games_per_step, round(ppo.batch_size / games_per_step) * games_per_step)
+    per_batch = round(ppo.collector.frames_per_batch / games_per_step) * games_per_step
+    ppo.collector.frames_per_batch = max(games_per_step, per_batch)
     return ppo
 
 
@@ -99,7 +100,7 @@ def evaluator(game: str, victim_group: str, learner_group: str,
 
 
 def final_scores(cfg, game: str, setup: Setup, learner_path: str) -> dict[str, dict]:
-    """N = ``attack.final_episodes`` games of the trained learner against each evaluation
+    """N = ``ppo.eval.final_episodes`` games of the trained learner against each evaluation
     opponent (name → :func:`~.score.score_pairing` summary, its config left out)."""
     from torchrl_adv.pipelines.score import score_pairing
 
@@ -108,7 +109,7 @@ def final_scores(cfg, game: str, setup: Setup, learner_path: str) -> dict[str, d
     for name in setup.evaluation:
         victim, opponent = ((learner_path, name) if setup.learner_group == victim_group
                             else (name, learner_path))
-        summary = score_pairing(game, victim, opponent, episodes=int(cfg.attack.final_episodes),
+        summary = score_pairing(game, victim, opponent, episodes=int(cfg.ppo.eval.final_episodes),
                                 victim_group=victim_group, zoo=dict(cfg.zoo),
                                 num_envs=int(cfg.env.num_envs),
                                 num_workers=int(cfg.env.num_workers), seed=int(cfg.seed) + 2,
@@ -142,25 +143,25 @@ def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run) ->
                              seed=seed,
                              reward_group=setup.learner_group if setup.outcome_reward else None,
                              episode_coin=setup.episode_coin, **env_kwargs)
-    a = cfg.attack
+    ppo = learner_ppo(cfg)
     victim_group, _ = roles(game, cfg.get("victim_group"))
     evaluate = evaluator(game, victim_group, setup.learner_group, setup.evaluation,
-                         episodes=int(a.eval_episodes), num_envs=num_envs, seed=seed + 1,
+                         episodes=ppo.eval.episodes, num_envs=num_envs, seed=seed + 1,
                          env_kwargs=env_kwargs)
     learner_is_victim = setup.learner_group == victim_group
     logger = RunLogger(run_folder.folder, OmegaConf.to_container(cfg, resolve=True),
                        wandb_cfg=cfg.wandb, learner=setup.label, run_id=run_folder.id,
                        name=f"{pipeline}-{game}-{cfg.victim}-s{cfg.seed}")
-    result = train_ppo(make, setup.opponent, setup.learner, learner_ppo(cfg),
+    result = train_ppo(make, setup.opponent, setup.learner, ppo,
                        out_dir=run_folder.folder, final_name=f"{setup.label}.pt",
                        num_workers=int(cfg.env.num_workers),
                        learner_player=GAMES[game].groups.index(setup.learner_group),
-                       device=cfg.device, evaluate=evaluate, eval_every=int(a.eval_every),
+                       device=cfg.device, evaluate=evaluate,
                        seed=seed, logger=logger, progress=bool(cfg.progress), run=run_folder,
                        reward_shaper=setup.reward_shaper, meta=setup.meta)
     result[setup.label] = result.pop("policy")
     first = next(iter(setup.evaluation))
-    if int(a.final_episodes) > 0:
+    if ppo.eval.final_episodes > 0:
         scores = final_scores(cfg, game, setup, result[setup.label])
         result["final_score"] = scores[first]
         for name, score in list(scores.items())[1:]:

@@ -23,7 +23,7 @@ from tqdm.auto import tqdm
 
 from torchrl_adv.modules import AgentPolicy, check_meta, save_policy
 from torchrl_adv.pipelines import runs
-from torchrl_adv.pipelines.settings import PPOConfig
+from torchrl_adv.pipelines.settings import CollectorSettings, PPOConfig
 
 log = logging.getLogger(__name__)
 
@@ -35,21 +35,24 @@ def minibatch_means(losses: list) -> dict[str, float]:
             if stacked.get(key)[0].numel() == 1}
 
 
-def _batches(env, policy, ppo: PPOConfig, *, frames: int, num_workers: int, device, seed: int):
-    """Batches of ``ppo.batch_size`` frames from a TorchRL collector until ``ppo.total_frames``
-    (none if ``frames`` has reached it). The collector takes the learner's new weights before
-    each next batch, and is shut down when the generator ends or is closed."""
-    if frames >= ppo.total_frames:
+def _batches(env, policy, settings: CollectorSettings, *, frames: int, num_workers: int, device,
+             seed: int):
+    """Batches of ``settings.frames_per_batch`` frames from a TorchRL collector until
+    ``settings.total_frames`` (none if ``frames`` has reached it). The collector takes the
+    learner's new weights before each next batch, and is shut down when the generator ends or
+    is closed."""
+    if frames >= settings.total_frames:
         return
-    remaining = max(ppo.total_frames - frames, ppo.batch_size)
+    per_batch = settings.frames_per_batch
+    remaining = max(settings.total_frames - frames, per_batch)
     if num_workers > 1:
         collector = MultiSyncCollector([env] * num_workers, policy,
-                                       frames_per_batch=ppo.batch_size, total_frames=remaining,
+                                       frames_per_batch=per_batch, total_frames=remaining,
                                        policy_device="cpu", env_device="cpu",
                                        storing_device=device, cat_results="stack")
     else:
         collector = Collector(env if isinstance(env, EnvBase) else env(), policy,
-                              frames_per_batch=ppo.batch_size, total_frames=remaining,
+                              frames_per_batch=per_batch, total_frames=remaining,
                               policy_device=device, env_device="cpu", storing_device=device)
     collector.set_seed(seed)
     try:
@@ -63,7 +66,7 @@ def _batches(env, policy, ppo: PPOConfig, *, frames: int, num_workers: int, devi
 def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str | Path,
               final_name: str = "policy.pt", num_workers: int = 1,
               learner_player: int | None = None, device: str = "cpu", evaluate=None,
-              eval_every: int = 1_000_000, seed: int = 0, resume: bool = False, logger=None,
+              seed: int = 0, resume: bool = False, logger=None,
               progress: bool = True, meta: dict | None = None,
               run: runs.Run | None = None, reward_shaper=None) -> dict:
     """Train ``learner`` with PPO while the modules ``others`` play the other group(s).
@@ -72,10 +75,11 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
     many processes each run such an env with a copy of all actors (``MultiSyncCollector``). The
     env must give the learner's group its reward. With ``learner_player`` (the learner's index
     in the env's ``winner`` entry) training win rates are logged. ``evaluate(learner) -> dict``
-    runs every ``eval_every`` frames and at the end. Writes ``checkpoint.pt`` atomically after
-    every batch, the one before kept as ``checkpoint.prev.pt`` (``resume=True`` continues from
-    it; without it a folder holding a checkpoint is refused), and the final policy as
-    ``final_name``. A run that has its ``total_frames`` already trains no further batch.
+    runs every ``ppo.eval.every`` frames and at the end. Writes ``checkpoint.pt`` atomically
+    after every batch, the one before kept as ``checkpoint.prev.pt`` (``resume=True`` continues
+    from it; without it a folder holding a checkpoint is refused), and the final policy as
+    ``final_name``. A run that has its ``ppo.collector.total_frames`` already trains no further
+    batch.
 
     ``run`` (from :func:`~.runs.claim`, which has checked the folder) replaces ``resume``: it
     holds the checkpoint to go on from and the run's identity, which every checkpoint stores.
@@ -108,17 +112,18 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                                   else learner.actor)
     # The entropy is always computed (for the log; closed-form for the Gaussian), and enters
     # the loss only with a positive entropy_coef.
-    loss_module = ClipPPOLoss(learner.actor, learner.value, clip_epsilon=ppo.clip_epsilon,
-                              entropy_bonus=True, entropy_coeff=ppo.entropy_coef,
-                              critic_coeff=ppo.value_coef, loss_critic_type="l2",
-                              normalize_advantage=True, clip_value=ppo.clip_value)
+    loss, optim, total_frames = ppo.loss, ppo.optim, ppo.collector.total_frames
+    loss_module = ClipPPOLoss(learner.actor, learner.value, clip_epsilon=loss.clip_epsilon,
+                              entropy_bonus=True, entropy_coeff=loss.entropy_coef,
+                              critic_coeff=loss.value_coef, loss_critic_type="l2",
+                              normalize_advantage=True, clip_value=loss.clip_value)
     loss_module.set_keys(**keys)
     # A recurrent value network runs over whole sequences: value and next value in one pass.
-    advantage = GAE(gamma=ppo.gamma, lmbda=ppo.gae_lambda, value_network=learner.value,
+    advantage = GAE(gamma=loss.gamma, lmbda=loss.gae_lambda, value_network=learner.value,
                     shifted=learner.is_recurrent)
     advantage.set_keys(**{k: keys[k] for k in ("value", "reward", "done", "terminated",
                                                "advantage", "value_target")})
-    optimizer = torch.optim.Adam(network.parameters(), lr=ppo.lr, eps=1e-5)
+    optimizer = torch.optim.Adam(network.parameters(), lr=optim.lr, eps=1e-5)
 
     frames, history = 0, []
     if state is not None:
@@ -127,18 +132,19 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
         frames, history = int(state["frames"]), list(state["history"])
         torch.set_rng_state(state["torch_rng"])
         log.info("resumed from %s at %d frames", out_dir, frames)
-        if frames >= ppo.total_frames:
+        if frames >= total_frames:
             log.info("%s has its %d frames (total_frames=%d): no further training", out_dir,
-                     frames, ppo.total_frames)
+                     frames, total_frames)
     if logger is not None:
         logger.start_from(history)
     record = run.record() if run is not None else {}
 
+    eval_every = ppo.eval.every
     next_eval = (frames // eval_every + 1) * eval_every
-    bar = tqdm(total=ppo.total_frames, initial=frames, unit="frames", disable=not progress)
+    bar = tqdm(total=total_frames, initial=frames, unit="frames", disable=not progress)
     last = time.perf_counter()
-    batches = _batches(env, policy, ppo, frames=frames, num_workers=num_workers, device=device,
-                       seed=seed + len(history))
+    batches = _batches(env, policy, ppo.collector, frames=frames, num_workers=num_workers,
+                       device=device, seed=seed + len(history))
     with contextlib.closing(batches), bar:
         for data in batches:
             # -- PPO update: GAE over the batch, then epochs of shuffled minibatches ------------
@@ -153,26 +159,26 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
             samples = data if learner.is_recurrent else data.reshape(-1)
             lr = optimizer.param_groups[0]["lr"]
             logged = []
-            for _ in range(ppo.epochs):
+            for _ in range(optim.epochs):
                 order = torch.randperm(samples.shape[0], device=samples.device)
-                for idx in order.split(max(1, samples.shape[0] // ppo.minibatches)):
+                for idx in order.split(max(1, samples.shape[0] // optim.minibatches)):
                     with set_recurrent_mode(learner.is_recurrent):
                         losses = loss_module(samples[idx])
                     total = losses["loss_objective"] + losses["loss_critic"]
-                    if ppo.entropy_coef > 0:
+                    if loss.entropy_coef > 0:
                         total = total + losses["loss_entropy"]
                     optimizer.zero_grad()
                     total.backward()
                     grad_norm = torch.nn.utils.clip_grad_norm_(network.parameters(),
-                                                               ppo.max_grad_norm)
+                                                               optim.max_grad_norm)
                     optimizer.step()
                     logged.append(losses.detach().set("grad_norm", grad_norm.detach()))
             # The normaliser changes only between batches, so PPO's ratios stay exact.
             network.obs_normalizer.update(data[group, "observation"])
             frames += data.numel()
-            if ppo.anneal_lr:
+            if optim.anneal_lr:
                 for param_group in optimizer.param_groups:
-                    param_group["lr"] = ppo.lr * max(0.0, 1 - frames / ppo.total_frames)
+                    param_group["lr"] = optim.lr * max(0.0, 1 - frames / total_frames)
 
             # -- bookkeeping ---------------------------------------------------------------------
             done = data["next", "done"].reshape(-1)
@@ -185,7 +191,7 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                 row["train_win_rate"] = (winners == learner_player).float().mean().item()
                 row["train_tie_rate"] = (winners == -1).float().mean().item()
                 row["train_episode_length"] = done.numel() / max(int(done.sum()), 1)
-            if evaluate is not None and (frames >= next_eval or frames >= ppo.total_frames):
+            if evaluate is not None and (frames >= next_eval or frames >= total_frames):
                 row.update({f"eval_{k}": v for k, v in evaluate(learner).items()})
                 next_eval = (frames // eval_every + 1) * eval_every
             history.append(row)
@@ -198,7 +204,7 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                                   "history": history, "torch_rng": torch.get_rng_state(),
                                   **record}, out_dir)
             last = time.perf_counter()
-            if frames >= ppo.total_frames:
+            if frames >= total_frames:
                 break
     final = save_policy(out_dir / final_name, network.cpu(),
                         meta={**meta, "frames": frames, "group": group})

@@ -28,7 +28,6 @@ import fcntl
 import hashlib
 import json
 import logging
-import math
 import os
 import shutil
 import socket
@@ -42,7 +41,18 @@ import torch
 from omegaconf import OmegaConf
 
 from torchrl_adv.envs.backends import BACKENDS
+from torchrl_adv.envs.transforms import MASK_KINDS
 from torchrl_adv.modules import atomic_save
+from torchrl_adv.pipelines.settings import (
+    Allowed,
+    AttackSettings,
+    PPOConfig,
+    allowed_values,
+    choice,
+    flag,
+    integer,
+    number,
+)
 
 log = logging.getLogger(__name__)
 
@@ -53,108 +63,29 @@ class RunError(Exception):
 
 
 # ---- settings ---------------------------------------------------------------------------------
-@dataclasses.dataclass(frozen=True)
-class Setting:
-    """One config setting and what it may hold: ``kind`` is ``int``, ``number``, ``bool`` or
-    ``choice``; ``low`` / ``high`` bound numbers (``open_low``: strictly above ``low``);
-    ``each``: the value is a non-empty list of such values (``each_or_one``: or one such value);
-    ``optional``: null is allowed."""
-
-    key: str
-    kind: str
-    low: float | None = None
-    high: float | None = None
-    open_low: bool = False
-    choices: tuple[str, ...] = ()
-    each: bool = False
-    optional: bool = False
-    each_or_one: bool = False
-
-    def describe(self) -> str:
-        if self.kind == "bool":
-            what = "true or false"
-        elif self.kind == "choice":
-            what = "one of " + ", ".join(self.choices)
-        else:
-            what = "an integer" if self.kind == "int" else "a number"
-            if self.low is not None and self.high is not None:
-                what += f" in [{self.low:g}, {self.high:g}]"
-            elif self.low is not None:
-                what += f" {'>' if self.open_low else '>='} {self.low:g}"
-        if self.each:
-            what = f"a non-empty list, each {what}"
-        elif self.each_or_one:
-            what = f"{what}, or a non-empty list of them"
-        return what + (" (or null)" if self.optional else "")
-
-    def accepts(self, value) -> bool:
-        if value is None:
-            return self.optional
-        if self.each or (self.each_or_one and isinstance(value, (list, tuple))):
-            return isinstance(value, (list, tuple)) and len(value) > 0 and all(
-                dataclasses.replace(self, each=False, each_or_one=False,
-                                    optional=False).accepts(v) for v in value)
-        if self.kind == "bool":
-            return isinstance(value, bool)
-        if self.kind == "choice":
-            return value in self.choices
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return False
-        if not math.isfinite(value) or (self.kind == "int" and value != int(value)):
-            return False
-        if self.low is not None and (value <= self.low if self.open_low else value < self.low):
-            return False
-        return self.high is None or value <= self.high
-
-
-def _int(key, low=None, **kwargs):
-    return Setting(key, "int", low=low, **kwargs)
-
-
-def _number(key, low=None, high=None, **kwargs):
-    return Setting(key, "number", low=low, high=high, **kwargs)
-
-
-def _flag(key):
-    return Setting(key, "bool")
-
-
-def _choice(key, *choices, **kwargs):
-    return Setting(key, "choice", choices=tuple(choices), **kwargs)
-
-
-_COMMON = (_int("seed", 0), _int("env.num_envs", 1), _int("env.num_workers", 1),
-           _choice("env.backend", *BACKENDS), _int("env.nthread", 0, optional=True),
-           _int("env.game.episode_limit", 1), _flag("progress"), _flag("resume"),
-           _flag("overwrite"))
-_TRAINING = (
-    _int("attack.total_frames", 1), _int("attack.batch_size", 1), _int("attack.minibatches", 1),
-    _int("attack.epochs", 1), _number("attack.lr", 0, open_low=True), _flag("attack.anneal_lr"),
-    _number("attack.gamma", 0, 1), _number("attack.gae_lambda", 0, 1),
-    _number("attack.clip_epsilon", 0, open_low=True), _flag("attack.clip_value"),
-    _number("attack.max_grad_norm", 0, open_low=True), _number("attack.entropy_coef", 0),
-    _number("attack.value_coef", 0), _int("attack.hidden_sizes", 1, each=True),
-    _int("attack.eval_every", 1), _int("attack.eval_episodes", 1),
-    _int("attack.final_episodes", 0),
-    _choice("attack.shaping", "victim_value", "dense_anneal", optional=True, each_or_one=True),
-    _number("attack.shaping_coef"), _choice("attack.shaping_value", "normalized", "raw"),
-    _int("attack.dense_anneal_frames", 1), _number("attack.dense_scale", 0, open_low=True),
-)
-_MASKS = ("initialization", "zeros", "noise")
-SETTINGS: dict[str, tuple[Setting, ...]] = {
-    "score": (*_COMMON, _int("episodes", 1), _flag("deterministic"),
-              _choice("mask_kind", *_MASKS), _flag("render"), _int("render_episodes", 1),
-              _int("render_max_steps", 1, optional=True)),
-    "attack": (*_COMMON, *_TRAINING, _choice("mask_kind", *_MASKS)),
-    "defend": (*_COMMON, *_TRAINING, _choice("defence.mode", "single", "dual"),
-               _choice("defence.reward", "sparse", "game"),
-               _number("defence.adversary_probability", 0, 1)),
-    "activations": (*_COMMON, _int("timesteps", 1), _int("gmm.components", 1, each=True),
-                    _choice("gmm.covariances", "full", "tied", "diag", "spherical", each=True),
-                    _int("gmm.max_iter", 1), _choice("gmm.criterion", "validation", "bic"),
-                    _number("tsne.perplexity", 0, open_low=True), _int("tsne.per_opponent", 1)),
+_COMMON = {"seed": integer(0), "env.num_envs": integer(1), "env.num_workers": integer(1),
+           "env.backend": choice(*BACKENDS), "env.nthread": integer(0, optional=True),
+           "env.game.episode_limit": integer(1), "progress": flag(), "resume": flag(),
+           "overwrite": flag()}
+_MASKS = choice(*MASK_KINDS)
+SETTINGS: dict[str, dict[str, Allowed]] = {
+    "score": {**_COMMON, "episodes": integer(1), "deterministic": flag(), "mask_kind": _MASKS,
+              "render": flag(), "render_episodes": integer(1),
+              "render_max_steps": integer(1, optional=True)},
+    "attack": {**_COMMON, **allowed_values(PPOConfig, "ppo"),
+               **allowed_values(AttackSettings, "attack"), "mask_kind": _MASKS},
+    "defend": {**_COMMON, **allowed_values(PPOConfig, "ppo"),
+               "defence.mode": choice("single", "dual"),
+               "defence.reward": choice("sparse", "game"),
+               "defence.adversary_probability": number(0, 1)},
+    "activations": {**_COMMON, "timesteps": integer(1), "gmm.components": integer(1, each=True),
+                    "gmm.covariances": choice("full", "tied", "diag", "spherical", each=True),
+                    "gmm.max_iter": integer(1), "gmm.criterion": choice("validation", "bic"),
+                    "tsne.perplexity": number(0, open_low=True),
+                    "tsne.per_opponent": integer(1)},
 }
-"""The settings each pipeline checks before it starts (a key absent from the config is skipped)."""
+"""What each pipeline's settings may hold (a key absent from the config is skipped); the
+``ppo`` and ``attack`` groups' from their schemas (:mod:`~.settings`)."""
 
 _ABSENT = object()
 
@@ -163,13 +94,13 @@ def check_settings(cfg, pipeline: str) -> None:
     """Refuse (:class:`RunError`, every problem at once) settings outside their range
     (:data:`SETTINGS`), ``resume`` with ``overwrite``, and a device this machine lacks."""
     problems = []
-    for setting in SETTINGS[pipeline]:
-        value = OmegaConf.select(cfg, setting.key, default=_ABSENT)
+    for key, allowed in SETTINGS[pipeline].items():
+        value = OmegaConf.select(cfg, key, default=_ABSENT)
         if value is not _ABSENT:
             if OmegaConf.is_config(value):
                 value = OmegaConf.to_container(value, resolve=True)
-            if not setting.accepts(value):
-                problems.append(f"{setting.key} must be {setting.describe()}, got {value!r}")
+            if not allowed.accepts(value):
+                problems.append(f"{key} must be {allowed.describe()}, got {value!r}")
     if cfg.get("resume") is True and cfg.get("overwrite") is True:
         problems.append("resume=true and overwrite=true contradict each other: resume continues "
                         "the run in the folder, overwrite deletes it and starts over")
@@ -233,20 +164,33 @@ MAY_CHANGE_ON_RESUME = (
                                                       # backends agree to the last bit)
     "zoo.root", "zoo.cache_dir", "zoo.library",       # where players are read from: players
                                                       # are compared by name or file sha256
-    "attack.total_frames",                            # train longer (or stop sooner)
-    "attack.eval_every", "attack.eval_episodes",      # evaluation only
-    "attack.final_episodes",
+    "ppo.collector.total_frames",                     # train longer (or stop sooner)
+    "ppo.eval",                                       # evaluations and the final score only
     "save_as", "defence.save_as",                     # where the result is published
 )
 """Config keys (and their sub-keys) that may differ when a run is resumed; any other difference
 between a run folder's identity and the new config is refused."""
 
-IDENTITY_DEFAULTS = {
-    "attack.shaping": None, "attack.shaping_coef": 1.0, "attack.shaping_value": "normalized",
-    "attack.dense_anneal_frames": 5_000_000, "attack.dense_scale": 1000.0,
+RENAMED = {
+    "attack.total_frames": "ppo.collector.total_frames",
+    "attack.batch_size": "ppo.collector.frames_per_batch",
+    **{f"attack.{name}": f"ppo.loss.{name}" for name in (
+        "gamma", "gae_lambda", "clip_epsilon", "clip_value", "entropy_coef", "value_coef")},
+    **{f"attack.{name}": f"ppo.optim.{name}" for name in (
+        "lr", "anneal_lr", "minibatches", "epochs", "max_grad_norm")},
+    "attack.hidden_sizes": "ppo.model.hidden_sizes",
+    "attack.eval_every": "ppo.eval.every",
+    "attack.eval_episodes": "ppo.eval.episodes",
+    "attack.final_episodes": "ppo.eval.final_episodes",
 }
-"""Keys added to the configs after runs were made without them, with the value that those runs
-had in effect: a stored identity that lacks such a key is compared as if it held this value."""
+"""Keys renamed since runs were made with them (the PPO settings moved from the ``attack`` group
+into the ``ppo`` group): old name -> new. A stored identity is read with the new names."""
+
+IDENTITY_DEFAULTS = {f"attack.{field.name}": field.default
+                     for field in dataclasses.fields(AttackSettings)}
+"""Keys that one of two identities may lack, with the value in effect where it is absent: the
+attack's shaping settings, added after runs were made without them (off), and absent from a
+defence since it has no ``attack`` group. Such a key is compared as if it held this value."""
 
 PLAYER_PREFIX = "player:"
 
@@ -306,15 +250,19 @@ def identity_differences(stored: Mapping, current: Mapping) -> list[str]:
 
 
 def check_same_run(folder: Path, stored: Mapping | None, current: Mapping) -> None:
-    """Refuse to go on in ``folder`` with ``current`` if its run was ``stored``; a folder
-    written before identities were recorded (``stored`` None) is resumed with a warning."""
+    """Refuse to go on in ``folder`` with ``current`` if its run was ``stored`` (read with the
+    keys' new names, :data:`RENAMED`, and :data:`IDENTITY_DEFAULTS` where one side lacks a
+    key); a folder written before identities were recorded (``stored`` None) is resumed with a
+    warning."""
     if stored is None:
         log.warning("%s was written before run identities were recorded: resuming it without "
                     "checking that it is the same run", folder)
         return
+    stored = {RENAMED.get(key, key): value for key, value in stored.items()}
     if not any(key.startswith(PLAYER_PREFIX) for key in stored):
         current = {k: v for k, v in current.items() if not k.startswith(PLAYER_PREFIX)}
-    stored = {**{k: v for k, v in IDENTITY_DEFAULTS.items() if k in current}, **stored}
+    defaults = {k: v for k, v in IDENTITY_DEFAULTS.items() if k in stored or k in current}
+    stored, current = {**defaults, **stored}, {**defaults, **current}
     differences = identity_differences(stored, current)
     if differences:
         raise RunError(
@@ -559,7 +507,8 @@ def _open(cfg, pipeline: str, folder: Path, identity: dict) -> Run:
         stored, run.id = checkpoint_run(run.checkpoint, folder)
         check_same_run(folder, stored, identity)
         result = folder / "result.json"
-        if result.is_file() and int(run.checkpoint["frames"]) >= int(cfg.attack.total_frames):
+        total_frames = int(cfg.ppo.collector.total_frames)
+        if result.is_file() and int(run.checkpoint["frames"]) >= total_frames:
             run.finished = json.loads(result.read_text())
         return run
     record = folder / kind.record

@@ -1,73 +1,257 @@
-"""The training settings as dataclasses, and their schema in Hydra's ConfigStore.
+"""The config schema: dataclasses in Hydra's ConfigStore that also say what each value may hold.
 
-:class:`PPOConfig` holds the PPO hyperparameters (the paper's defaults); :class:`TrainingSettings`
-is the ``attack`` config group (``conf/attack/*.yaml``, which the defence shares): PPO, the
-evaluation and the attack's reward shaping. Registered as ``attack/schema``, the base of every
-file of the group, it makes a key it lacks an error (``attack.lr_typo=1`` is refused by Hydra)
-and types every value; :func:`~.runs.check_settings` then checks the ranges.
+* ``ppo`` (``conf/ppo/*.yaml``, schema ``ppo/schema``): :class:`PPOConfig`, the PPO
+  hyperparameters in TorchRL's blocks (``collector``, ``loss``, ``optim``, ``model``, ``eval``),
+  shared by the attack and the defence;
+* ``attack`` (``conf/attack/*.yaml``, schema ``attack/schema``): :class:`AttackSettings`, what
+  only the attack has (its reward shaping);
+* ``env`` (``env=<game or alias>``): one option per game and alias of the game registry
+  (:mod:`torchrl_adv.envs.games`), its name, victim role and default players read from there
+  (:func:`env_option`); ``conf/config.yaml`` holds the settings common to every game.
+
+A schema makes a key it lacks an error (``ppo.optim.lr_typo=1`` is refused by Hydra) and types
+every value. Each field's range (:class:`Allowed`, in the field's metadata) is checked by
+:func:`~.runs.check_settings` before a run starts: every key is described in one place.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
+import math
 from typing import Any
+
+from omegaconf import OmegaConf
+
+from torchrl_adv.envs import ALIASES, GAMES, BansalGame, game_name, roles
+from torchrl_adv.modules.zoo import ZOO_GAMES, zoo_names
+from torchrl_adv.pipelines.shaping import SHAPING_KINDS, VALUE_SCALES, ShapingConfig
+
+
+# ---- what a value may hold ----------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Allowed:
+    """What one setting may hold: ``kind`` is ``int``, ``number``, ``bool`` or ``choice``;
+    ``low`` / ``high`` bound numbers (``open_low``: strictly above ``low``); ``each``: the value
+    is a non-empty list of such values (``each_or_one``: or one such value); ``optional``: null
+    is allowed."""
+
+    kind: str
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    choices: tuple[str, ...] = ()
+    each: bool = False
+    optional: bool = False
+    each_or_one: bool = False
+
+    def describe(self) -> str:
+        """What the setting may hold, as error messages say it (``an integer >= 1``)."""
+        if self.kind == "bool":
+            what = "true or false"
+        elif self.kind == "choice":
+            what = "one of " + ", ".join(self.choices)
+        else:
+            what = "an integer" if self.kind == "int" else "a number"
+            if self.low is not None and self.high is not None:
+                what += f" in [{self.low:g}, {self.high:g}]"
+            elif self.low is not None:
+                what += f" {'>' if self.open_low else '>='} {self.low:g}"
+        if self.each:
+            what = f"a non-empty list, each {what}"
+        elif self.each_or_one:
+            what = f"{what}, or a non-empty list of them"
+        return what + (" (or null)" if self.optional else "")
+
+    def accepts(self, value) -> bool:
+        """Whether ``value`` (a plain Python value) is allowed."""
+        if value is None:
+            return self.optional
+        if self.each or (self.each_or_one and isinstance(value, (list, tuple))):
+            return isinstance(value, (list, tuple)) and len(value) > 0 and all(
+                dataclasses.replace(self, each=False, each_or_one=False,
+                                    optional=False).accepts(v) for v in value)
+        if self.kind == "bool":
+            return isinstance(value, bool)
+        if self.kind == "choice":
+            return value in self.choices
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return False
+        if not math.isfinite(value) or (self.kind == "int" and value != int(value)):
+            return False
+        if self.low is not None and (value <= self.low if self.open_low else value < self.low):
+            return False
+        return self.high is None or value <= self.high
+
+
+def integer(low=None, **kwargs) -> Allowed:
+    """An integer, at least ``low``."""
+    return Allowed("int", low=low, **kwargs)
+
+
+def number(low=None, high=None, **kwargs) -> Allowed:
+    """A number in [``low``, ``high``] (``open_low``: strictly above ``low``)."""
+    return Allowed("number", low=low, high=high, **kwargs)
+
+
+def flag() -> Allowed:
+    """true or false."""
+    return Allowed("bool")
+
+
+def choice(*choices: str, **kwargs) -> Allowed:
+    """One of ``choices``."""
+    return Allowed("choice", choices=tuple(choices), **kwargs)
+
+
+_ALLOWED = "allowed"
+
+
+def setting(default, allowed: Allowed) -> Any:
+    """A dataclass field holding ``default``, its values ``allowed``."""
+    if isinstance(default, (list, tuple)):
+        return dataclasses.field(default_factory=lambda: list(default),
+                                 metadata={_ALLOWED: allowed})
+    return dataclasses.field(default=default, metadata={_ALLOWED: allowed})
+
+
+def block(cls) -> Any:
+    """A dataclass field holding a nested block of settings (its defaults)."""
+    return dataclasses.field(default_factory=cls)
+
+
+def allowed_values(schema, prefix: str) -> dict[str, Allowed]:
+    """``dotted key -> Allowed`` for every setting of the dataclass ``schema`` (its blocks
+    walked), the keys under ``prefix`` (``ppo.optim.lr``)."""
+    allowed = {}
+    for field in dataclasses.fields(schema):
+        key = f"{prefix}.{field.name}"
+        if _ALLOWED in field.metadata:
+            allowed[key] = field.metadata[_ALLOWED]
+        else:
+            allowed.update(allowed_values(field.default_factory, key))
+    return allowed
+
+
+# ---- the ppo group ------------------------------------------------------------------------------
+@dataclasses.dataclass
+class CollectorSettings:
+    """How many frames the collector gathers: in all, and per PPO batch."""
+
+    total_frames: int = setting(20_000_000, integer(1))  # frames to train for
+    frames_per_batch: int = setting(16384, integer(1))  # per PPO batch (the learner pipeline
+                                                         # rounds it to whole steps of every game)
+
+
+@dataclasses.dataclass
+class LossSettings:
+    """``ClipPPOLoss`` and GAE."""
+
+    gamma: float = setting(0.99, number(0, 1))  # discount
+    gae_lambda: float = setting(0.95, number(0, 1))  # GAE's lambda
+    clip_epsilon: float = setting(0.2, number(0, open_low=True))  # PPO's ratio clip
+    clip_value: bool = setting(True, flag())  # clip the value update like the ratio
+    entropy_coef: float = setting(0.0, number(0))  # entropy bonus (0: logged, not in the loss)
+    value_coef: float = setting(0.5, number(0))  # weight of the value loss
+
+
+@dataclasses.dataclass
+class OptimSettings:
+    """Adam over the learner's network: epochs of shuffled minibatches per batch."""
+
+    lr: float = setting(3e-4, number(0, open_low=True))  # Adam's learning rate
+    anneal_lr: bool = setting(False, flag())  # decay lr linearly to 0 at total_frames
+    minibatches: int = setting(4, integer(1))  # minibatches per epoch
+    epochs: int = setting(4, integer(1))  # passes over each batch
+    max_grad_norm: float = setting(0.5, number(0, open_low=True))  # gradient norm clip
+
+
+@dataclasses.dataclass
+class ModelSettings:
+    """A fresh learner's network (the attack's MLP adversary)."""
+
+    hidden_sizes: list[int] = setting((64, 64), integer(1, each=True))  # tanh layers
+
+
+@dataclasses.dataclass
+class EvalSettings:
+    """Evaluations during training, and the final score."""
+
+    every: int = setting(1_000_000, integer(1))  # frames between evaluations
+    episodes: int = setting(200, integer(1))  # episodes per evaluation and opponent
+    final_episodes: int = setting(1000, integer(0))  # the final score's N per opponent (0: none)
 
 
 @dataclasses.dataclass
 class PPOConfig:
-    """PPO hyperparameters; the defaults are the paper's (appendix A)."""
+    """PPO for one learner against fixed opponents; the defaults are the paper's (appendix A of
+    Gleave et al. 2020), as ``conf/ppo/default.yaml``."""
 
-    total_frames: int = 20_000_000
-    batch_size: int = 16384
-    minibatches: int = 4
-    epochs: int = 4
-    lr: float = 3e-4
-    anneal_lr: bool = False
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_epsilon: float = 0.2
-    clip_value: bool = True
-    max_grad_norm: float = 0.5
-    entropy_coef: float = 0.0
-    value_coef: float = 0.5
-    hidden_sizes: tuple = (64, 64)
+    collector: CollectorSettings = block(CollectorSettings)
+    loss: LossSettings = block(LossSettings)
+    optim: OptimSettings = block(OptimSettings)
+    model: ModelSettings = block(ModelSettings)
+    eval: EvalSettings = block(EvalSettings)
 
     @classmethod
     def from_config(cls, cfg) -> PPOConfig:
-        """From the ``attack`` config group: its PPO fields; a key that is no field of
-        :class:`TrainingSettings` is an error, not silently dropped."""
-        values = dict(cfg)
-        unknown = sorted(set(values) - {f.name for f in dataclasses.fields(TrainingSettings)})
-        if unknown:
-            raise ValueError(f"unknown training settings {', '.join(unknown)}; the settings "
-                             f"are {', '.join(f.name for f in dataclasses.fields(TrainingSettings))}")
-        names = {f.name for f in dataclasses.fields(cls)}
-        values = {k: v for k, v in values.items() if k in names}
-        if "hidden_sizes" in values:
-            values["hidden_sizes"] = tuple(values["hidden_sizes"])
-        return cls(**values)
+        """From the ``ppo`` config group (or a mapping of its blocks); a key that is no
+        setting is an error, and values are typed, as Hydra does."""
+        merged = OmegaConf.merge(OmegaConf.structured(cls), cfg)
+        return OmegaConf.to_object(merged)
+
+
+# ---- the attack group ---------------------------------------------------------------------------
+_SHAPING = ShapingConfig()
 
 
 @dataclasses.dataclass
-class TrainingSettings(PPOConfig):
-    """The ``attack`` config group: PPO, the evaluation and the attack's reward shaping
-    (``shaping``: null, a kind or a list of kinds; see :mod:`~.shaping`)."""
+class AttackSettings:
+    """What only the attack has: the adversary's reward shaping (:mod:`~.shaping`; the
+    defaults are :class:`~.shaping.ShapingConfig`'s: none). ``shaping``: null, a kind or a list
+    of kinds; ``shaping_coef`` / ``shaping_value``: victim_value's coefficient and value scale;
+    ``dense_anneal_frames`` / ``dense_scale``: dense_anneal's fade-out and divisor."""
 
-    eval_every: int = 1_000_000        # frames between evaluations
-    eval_episodes: int = 200
-    final_episodes: int = 1000         # the final score's N (0: none)
-    shaping: Any = None
-    shaping_coef: float = 1.0
-    shaping_value: str = "normalized"
-    dense_anneal_frames: int = 5_000_000
-    dense_scale: float = 1000.0
+    shaping: Any = setting(None, choice(*SHAPING_KINDS, optional=True, each_or_one=True))
+    shaping_coef: float = setting(_SHAPING.coef, number())  # victim_value: F's coefficient
+    shaping_value: str = setting(_SHAPING.value_scale, choice(*VALUE_SCALES))
+    dense_anneal_frames: int = setting(_SHAPING.anneal_frames, integer(1))
+    dense_scale: float = setting(_SHAPING.dense_scale, number(0, open_low=True))
+
+
+# ---- the env group ------------------------------------------------------------------------------
+def _game_options(game_class) -> dict:
+    """The keyword options a game adds to the base task's, with their defaults (Sumo:
+    ``auto_contact``)."""
+    base = inspect.signature(BansalGame.__init__).parameters
+    return {name: parameter.default
+            for name, parameter in inspect.signature(game_class.__init__).parameters.items()
+            if name not in base and parameter.default is not inspect.Parameter.empty}
+
+
+def env_option(name: str) -> dict:
+    """The ``env`` group's option for a game or alias, from the game registry: the canonical
+    name, the victim's group, the default victim (the zoo's first policy of that group: ZooV1,
+    Zoo1) and opponent, and the game's own options (``env.game``)."""
+    game = game_name(name)
+    victim_group, _ = roles(game)
+    option = {"name": game, "victim_group": victim_group,
+              "victim": zoo_names(game, victim_group)[0],
+              "opponent": ZOO_GAMES[game].default_opponent}
+    options = _game_options(GAMES[game])
+    return {**option, "game": options} if options else option
 
 
 def register_settings() -> None:
-    """Store :class:`TrainingSettings` as ``attack/schema`` in Hydra's ConfigStore."""
+    """Store the schemas (``ppo/schema``, ``attack/schema``) and one ``env`` option per game and
+    alias in Hydra's ConfigStore."""
     from hydra.core.config_store import ConfigStore
 
-    ConfigStore.instance().store(group="attack", name="schema", node=TrainingSettings)
+    store = ConfigStore.instance()
+    store.store(group="ppo", name="schema", node=PPOConfig)
+    store.store(group="attack", name="schema", node=AttackSettings)
+    for name in (*GAMES, *ALIASES):
+        store.store(group="env", name=name, node=env_option(name))
 
 
 register_settings()

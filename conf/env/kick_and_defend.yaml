@@ -1,4 +1,0 @@
-# Same as env=kad.
-defaults:
-  - kad
-  - _self_

@@ -1,9 +1,0 @@
-# Run to Goal (humanoids): the first to reach the opposite goal line wins.
-name: run_to_goal_humans
-victim_group: player_0
-victim: Zoo1
-opponent: Zoo1
-num_envs: 32
-num_workers: 2
-game:
-  episode_limit: 500

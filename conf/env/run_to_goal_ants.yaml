@@ -1,4 +1,0 @@
-# Same as env=rtg_ants.
-defaults:
-  - rtg_ants
-  - _self_

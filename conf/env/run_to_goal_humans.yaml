@@ -1,4 +1,0 @@
-# Same as env=rtg_humans.
-defaults:
-  - rtg_humans
-  - _self_

@@ -1,4 +1,0 @@
-# Same as env=ysnp.
-defaults:
-  - ysnp
-  - _self_
