@@ -3,10 +3,10 @@
 For each ``--worlds`` count, one env of that many games on the warp backend (Newton solver) is
 stepped through TorchRL's ``step_and_maybe_reset`` with both zoo players acting (victim
 ``ZooV1`` and opponent ``ZooO1`` of You Shall Not Pass by default, the networks on
-``--device``); the same episodes (the state after the reset, the controls the players gave) are
-replayed with nothing but ``mujoco_warp.step`` on the same worlds: the physical limit, and the
-ratio of the two (the env's physics and the replay both run a control step as one captured
-Warp graph). Then, for each ``--attack-worlds`` count, the attack pipeline (TorchRL
+``--device``); the same steps (the state before them, the controls the players gave; a game
+reset among them plays on in the replay) are replayed with nothing but ``mujoco_warp.step`` on
+the same worlds: the physical limit, and the ratio of the two (both run a control step as one
+captured Warp graph). Then, for each ``--attack-worlds`` count, the attack pipeline (TorchRL
 collector, GAE and PPO with the paper's settings, the adversary learning against ZooV1) trains
 for ``--batches`` batches of ``worlds x --rollout`` frames; its rate is the median frames per
 second of the batches after the first (collection and updates included).
@@ -43,27 +43,26 @@ def zoo_players(game: str, victim: str, opponent: str, zoo_root: str | None) -> 
 
 def env_rate(game: str, players: dict, worlds: int, steps: int, device: str,
              warp_device: str):
-    """Env steps per second (games x control steps) of both players playing ``steps`` steps;
-    also the warp backend, its state after the reset, the controls played and the physics
-    steps per control step (the replay)."""
+    """Env steps per second (games x control steps) of both players playing ``steps`` steps
+    after 3 untimed ones; also the warp backend, its state before the timed steps, the
+    controls they applied and the physics steps per control step (the replay)."""
     env = matches.make_match_env(game, players, num_envs=worlds, backend="warp",
                                  warp_device=warp_device, solver="Newton")
     policy = matches.joint_policy(players).to(device)
     backend = env.base_env.batch.backend
+    applied = backend.bind(["ctrl"])["ctrl"]
     td = env.reset()
-    start_state = backend.bind(["qpos", "qvel"])
-    start_state = {name: values.copy() for name, values in start_state.items()}
-    controls = []
     with torch.no_grad():
-        for timed in (False, True):  # a few untimed steps first (allocation, warm caches)
-            count = steps if timed else 3
-            begin = time.perf_counter()
-            for _ in range(count):
-                td = policy(td.to(device)).to("cpu")
-                if timed:
-                    controls.append(env.base_env.controls(td))
-                _, td = env.step_and_maybe_reset(td)
-            elapsed = time.perf_counter() - begin
+        for _ in range(3):  # allocations, graph captures
+            _, td = env.step_and_maybe_reset(policy(td.to(device)).to("cpu"))
+        start_state = {name: values.copy()
+                       for name, values in backend.bind(["qpos", "qvel"]).items()}
+        controls = []
+        begin = time.perf_counter()
+        for _ in range(steps):
+            _, td = env.step_and_maybe_reset(policy(td.to(device)).to("cpu"))
+            controls.append(applied.copy())
+        elapsed = time.perf_counter() - begin
     return (worlds * steps / elapsed, backend, start_state, np.stack(controls),
             env.base_env.game.n_sub_steps)
 
