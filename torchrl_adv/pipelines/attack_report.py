@@ -76,7 +76,7 @@ def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFra
 
 def milestones(curves: pd.DataFrame, at=MILESTONES) -> pd.DataFrame:
     """Each run's evaluation win rate at each milestone: the first evaluation at or after it
-    (evaluations fall on the first batch past each ``eval_every``), NaN where the run stopped
+    (evaluations fall on the first batch past each ``ppo.eval.every``), NaN where the run stopped
     before; one row per run, one column per milestone (``1M``, ``2M``, ...)."""
     rows = []
     for key, curve in curves.groupby([*TARGET, "seed"]):
