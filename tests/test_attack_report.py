@@ -40,7 +40,7 @@ def test_seeds_of_each_attack_are_merged_at_the_milestones(tmp_path):
 
     table = (out / "attack_milestones.md").read_text()
     plain = next(line for line in table.splitlines() if "| plain |" in line)
-    assert "**0.20** ± 0.14 (0.10 0.30)" in plain and "**0.50** (0.50)" in plain
+    assert "**0.200** ± 0.141 (0.100 0.300)" in plain and "**0.500** (0.500)" in plain
     assert "10M" not in table                                  # no seed reached it
     summary = pd.read_csv(out / "attack_summary_by_victim.csv").set_index("attack")
     assert summary.loc["plain", "count"] == 2 and summary.loc["plain", "mean"] == pytest.approx(0.45)

@@ -100,9 +100,9 @@ def milestone_table(per_run: pd.DataFrame) -> str:
         cells = []
         for column in columns:
             values = group[column].dropna()
-            seeds = " ".join(f"{v:.2f}" for v in values)
-            spread = f" ± {values.std(ddof=1):.2f}" if len(values) > 1 else ""
-            cells.append(f"**{values.mean():.2f}**{spread} ({seeds})" if len(values) else "")
+            seeds = " ".join(f"{v:.3f}" for v in values)
+            spread = f" ± {values.std(ddof=1):.3f}" if len(values) > 1 else ""
+            cells.append(f"**{values.mean():.3f}**{spread} ({seeds})" if len(values) else "")
         lines.append(f"| {game} | {victim} | {attack} | {group['seed'].nunique()} | "
                      + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
