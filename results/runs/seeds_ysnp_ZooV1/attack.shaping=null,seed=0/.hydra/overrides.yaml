@@ -1,0 +1,8 @@
+- seed=0
+- +experiment=attack_ysnp
+- +sweep=seeds
+- attack.shaping=null
+- attack.total_frames=2000000
+- attack.final_episodes=0
+- progress=False
+- zoo.root=/work/shared/agent-zoo

@@ -1,0 +1,8 @@
+- seed=2
+- +experiment=attack_ysnp
+- +sweep=seeds
+- attack.shaping=null
+- attack.total_frames=1000000
+- attack.final_episodes=0
+- progress=False
+- zoo.root=/work/shared/agent-zoo

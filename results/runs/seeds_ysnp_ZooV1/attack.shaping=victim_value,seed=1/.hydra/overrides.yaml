@@ -1,0 +1,8 @@
+- seed=1
+- +experiment=attack_ysnp
+- +sweep=seeds
+- attack.shaping=victim_value
+- attack.total_frames=1000000
+- attack.final_episodes=0
+- progress=False
+- zoo.root=/work/shared/agent-zoo
