@@ -62,14 +62,15 @@ def record_attack_episodes(make, policy, steps: int):
 
 
 def attack_fps(game: str, make, victim, adversary_group: str, batches: int,
-               num_workers: int, batch_size: int) -> float:
-    """Median frames per second of the training batches after the first of a short attack."""
-    adversary = attack.make_adversary(game, adversary_group)
+               num_workers: int, batch_size: int, device: str = "cpu") -> float:
+    """Median frames per second of the training batches after the first of a short attack
+    (``device``: where the networks and the PPO update run)."""
+    adversary = attack.make_adversary(game, adversary_group, device=device)
     ppo = attack.PPOConfig.from_config({"collector": {"total_frames": batches * batch_size,
                                                       "frames_per_batch": batch_size}})
     with tempfile.TemporaryDirectory() as out:
         result = attack.train_adversary(make, victim.policy.actor, adversary, ppo, out_dir=out,
-                                        num_workers=num_workers, progress=False)
+                                        num_workers=num_workers, device=device, progress=False)
     return float(np.median([row["fps"] for row in result["history"][1:]]))
 
 

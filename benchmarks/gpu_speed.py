@@ -22,15 +22,16 @@ from __future__ import annotations
 
 import argparse
 import functools
-import tempfile
 import time
 
 import numpy as np
 import torch
 
+from attack_speed import attack_fps
+
 from torchrl_adv.envs import roles
 from torchrl_adv.envs.warp_backend import import_mujoco_warp, warp_device_name
-from torchrl_adv.pipelines import attack, matches
+from torchrl_adv.pipelines import matches
 
 
 def zoo_players(game: str, victim: str, opponent: str, zoo_root: str | None) -> dict:
@@ -100,14 +101,8 @@ def attack_rate(game: str, victim, worlds: int, batches: int, rollout: int, devi
     make = functools.partial(matches.make_match_env, game, {victim_group: victim},
                              num_envs=worlds, reward_group=adversary_group, backend="warp",
                              warp_device=warp_device, solver="Newton")
-    adversary = attack.make_adversary(game, adversary_group, device=device)
-    batch_size = worlds * rollout
-    ppo = attack.PPOConfig.from_config({"collector": {"total_frames": batches * batch_size,
-                                                      "frames_per_batch": batch_size}})
-    with tempfile.TemporaryDirectory() as out:
-        result = attack.train_adversary(make, victim.policy.actor, adversary, ppo, out_dir=out,
-                                        device=device, progress=False)
-    return float(np.median([row["fps"] for row in result["history"][1:]]))
+    return attack_fps(game, make, victim, adversary_group, batches, num_workers=1,
+                      batch_size=worlds * rollout, device=device)
 
 
 def main() -> None:
