@@ -3,7 +3,7 @@
 # into mean +- spread curves and a table at 1 / 2 / 5 / 10 / 20M frames (attack_report.py):
 #   python run.py -m +experiment=attack_ysnp +sweep=seeds attack.shaping=null,victim_value
 # Each run's folder is named by its overrides (attack.shaping=victim_value,seed=1), so the same
-# command with a larger attack.total_frames continues every run from its checkpoint.
+# command with a larger ppo.collector.total_frames continues every run from its checkpoint.
 defaults:
   - override /hydra/callbacks: merge_attacks
 
