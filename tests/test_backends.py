@@ -127,7 +127,8 @@ def test_unstable_physics_ends_without_winner(backend):
     counters catch it, and the episode ends with no winner (truncated)."""
     env = make_env("you_shall_not_pass", num_envs=2, seed=0, backend=backend)
     td = env.reset()
-    qpos, qvel = env.batch.fields["qpos"][1:2].copy(), env.batch.fields["qvel"][1:2]
+    qpos, qvel = (env.batch.xp.to_numpy(env.batch.fields[name][1:2]).copy()
+                  for name in ("qpos", "qvel"))
     env.batch.backend.set_state([1], qpos, np.full_like(qvel, 1e12))
     with pytest.warns(RuntimeWarning, match="non-finite or unstable"):
         out = env.step(td.update(env.full_action_spec.zero()))["next"]

@@ -330,7 +330,7 @@ def judged(game: str, setup, **game_kwargs):
     env = make_env(game, seed=0, **game_kwargs)
     env.reset()
     batch = env.batch
-    qpos, qvel = batch.fields["qpos"][0].copy(), batch.fields["qvel"][0].copy()
+    qpos, qvel = (batch.xp.to_numpy(batch.fields[name][0]).copy() for name in ("qpos", "qvel"))
     setup(batch, qpos, qvel, batch.layout)
     batch.backend.set_state([0], qpos[None], qvel[None])
     batch.advance()

@@ -1,5 +1,5 @@
 """The warp backend (MuJoCo Warp, on Warp's CPU device): the batch backend's numbers to float32
-precision under the same solver, and the games' rules on it.
+precision under the same solver, and the games' rules on it, in torch where its arrays are.
 
 Warp compiles its kernels at their first use and keeps them in its kernel cache
 (``$WARP_CACHE_PATH``, default ``~/.cache/warp``): this file takes about 100 s with an empty
@@ -18,13 +18,24 @@ import test_backends
 import test_games
 import torch
 
+from tensordict.nn import TensorDictModule
+from torchrl.collectors import Collector
+
 from torchrl_adv.envs import GAMES, GameBatch, make_env
+from torchrl_adv.envs.arrays import TorchArrays
+from torchrl_adv.envs.engine import Outcome
 from torchrl_adv.envs.warp_backend import WarpBackend
+from torchrl_adv.pipelines.ppo import collector_devices
 
 WARP = {"backend": "warp", "warp_device": "cpu", "solver": "Newton"}
 # float32 worlds against float64 scenes, a few steps from the same states: |warp - batch| stays
 # within ~2e-5 (1 + |value|) (measured); the bound leaves a margin of five.
 TOLERANCE = 1e-4
+
+
+def host(array) -> np.ndarray:
+    """A NumPy copy of an engine array (NumPy, or a torch tensor on the warp backend)."""
+    return np.array(array.numpy() if isinstance(array, torch.Tensor) else array)
 
 
 def play(game: str, **backend):
@@ -33,7 +44,7 @@ def play(game: str, **backend):
     env = make_env(game, num_envs=4, seed=0, episode_limit=25, **{"solver": "Newton", **backend})
     generator = torch.Generator().manual_seed(0)
     td = env.reset()
-    outputs, states = [], [env.batch.flat.copy()]
+    outputs, states = [], [host(env.batch.flat)]
     for t in range(6):
         for group, dim in zip(env.groups, env.action_dims):
             td[group, "action"] = 2 * torch.rand(4, dim, generator=generator) - 1
@@ -42,7 +53,7 @@ def play(game: str, **backend):
             td.update(env.reset(td.clone()))
         out, td = env.step_and_maybe_reset(td)
         outputs.append(out["next"])
-        states.append(env.batch.flat.copy())
+        states.append(host(env.batch.flat))
     return torch.stack(outputs), np.stack(states)
 
 
@@ -87,6 +98,36 @@ def test_unstable_physics_ends_without_winner_on_warp(monkeypatch):
     test_backends.test_unstable_physics_ends_without_winner("warp")
 
 
+def test_the_collector_keeps_the_data_on_the_warp_envs_device():
+    """The training collector's devices (pipelines/ppo.py) for a warp env: env, policy and
+    storage on the env's device; the batches it yields are there, with no NumPy round trip."""
+    env = make_env("sumo_ants", num_envs=2, seed=0, **WARP)
+    devices = collector_devices(env, "cpu")
+    assert set(devices.values()) == {env.device}
+    policy = TensorDictModule(lambda *observations: tuple(0.1 * torch.tanh(o[..., :8])
+                                                          for o in observations),
+                              in_keys=[(g, "observation") for g in env.groups],
+                              out_keys=[(g, "action") for g in env.groups])
+    collector = Collector(env, policy, frames_per_batch=6, total_frames=6, **devices)
+    try:
+        data = next(iter(collector))
+    finally:
+        collector.shutdown()
+    assert data.device == env.device and data.shape == (2, 3)
+    assert (data["next", "player_0", "observation"] != 0).any()
+
+
+def test_a_warp_env_on_another_device_than_the_learner_is_refused():
+    """The collector keeps a GPU env's data on its device: a learner elsewhere is a
+    contradiction, named (an env that is on the CPU is not one)."""
+    class GpuEnv:
+        device = torch.device("cuda", 0)
+
+    with pytest.raises(ValueError, match=r"env steps on cuda:0 .* but device=cpu"):
+        collector_devices(GpuEnv(), "cpu")
+    assert collector_devices(GpuEnv(), "cuda")["env_device"] == torch.device("cuda", 0)
+
+
 def test_an_overflow_of_the_constraint_arrays_ends_the_episode_without_winner():
     """Arrays too small for a world's constraints (njmax=8 rows; two standing humanoids need
     more): a warning, the world counted as a bad state, its episode over with no winner."""
@@ -101,20 +142,59 @@ def test_an_overflow_of_the_constraint_arrays_ends_the_episode_without_winner():
     assert batch.backend.bad_state_counts().sum() >= 1
 
 
-def test_cpu_arrays_are_mujoco_warps_and_ring_radii_are_per_world():
-    """On the CPU device the bound fields are MuJoCo Warp's own arrays; each world carries the
-    ring radius drawn for its episode."""
+def test_bound_fields_are_mujoco_warps_and_ring_radii_are_per_world():
+    """The bound fields are MuJoCo Warp's own arrays as torch tensors (zero-copy); each world
+    carries the ring radius drawn for its episode."""
     env = make_env("sumo_ants", num_envs=3, seed=0, **WARP)
     env.reset()
     backend = env.batch.backend
     for name in ("qpos", "cfrc_ext", "sensordata"):
-        assert np.shares_memory(env.batch.fields[name], getattr(backend.wdata, name).numpy())
-    radius = env.batch.state.radius
+        field = env.batch.fields[name]
+        assert isinstance(field, torch.Tensor)
+        assert field.data_ptr() == backend.wp.to_torch(getattr(backend.wdata, name)).data_ptr()
+    radius = host(env.batch.state.radius)
     assert len(set(radius)) == 3
     ring = env.batch.ids.ring
     np.testing.assert_array_equal(backend.model_field("geom_size")[:, ring, 0], radius)
     np.testing.assert_array_equal(backend.wmodel.geom_size.numpy()[:, ring, 0],
                                   radius.astype(np.float32))
+
+
+def engine_arrays(batch: GameBatch) -> dict:
+    """Every array of the engine's state and of the rules' results for its current state."""
+    game = batch.game
+    found = {name: getattr(batch, name) for name in (
+        "source", "flat", "extras", "steps", "done", "invalid", "winner", "goal", "dense",
+        "com_before", "bad_states")}
+    found.update({f"state.{name}": value for name, value in vars(batch.state).items()})
+    found.update(costs=batch.costs(), observations=batch.observations(),
+                 dense_rewards=game.dense_rewards(batch))
+    for outcome in game.outcomes(batch):
+        found.update({f"{outcome.name}.{part}": getattr(outcome, part)
+                      for part in ("mask", "winner", "goal")})
+    return found
+
+
+@pytest.mark.parametrize("game", ["kick_and_defend", "sumo_humans"])
+def test_the_rules_run_in_torch_where_the_warp_arrays_are(game):
+    """On warp the engine's state, the rules' results and the env's outputs are torch tensors
+    on the warp device (computed by the torch rules: no NumPy array anywhere, beside the
+    constants an outcome may name); the controls are read there."""
+    env = make_env(game, num_envs=2, seed=0, **WARP)
+    assert isinstance(env.batch.xp, TorchArrays) and env.device == env.batch.xp.device
+    td = env.reset()
+    td = env.step(env.full_action_spec.rand().update(td, keys_to_update=[]))["next"]
+    for name, value in engine_arrays(env.batch).items():
+        if isinstance(value, torch.Tensor):
+            assert value.device == env.device, name
+        else:  # only an outcome's constant winner or goal (the same for every world)
+            assert name.endswith((".winner", ".goal")) and np.size(value) <= 2, name
+    assert isinstance(env.controls(env.full_action_spec.zero()), torch.Tensor)
+    for key, value in td.items(True, True):
+        assert value.device == env.device, key
+    # The CPU backends run the same rule code on NumPy.
+    batch = make_env(game, num_envs=2, seed=0, solver="Newton").batch
+    assert not any(isinstance(value, torch.Tensor) for value in engine_arrays(batch).values())
 
 
 @pytest.mark.parametrize("options,error,message", [
@@ -130,6 +210,14 @@ def test_bad_warp_options_are_refused(options, error, message):
 def test_warp_device_is_an_option_of_the_warp_backend_only():
     with pytest.raises(ValueError, match="warp_device is an option of the warp backend"):
         make_env("ysnp", num_envs=2, warp_device="cpu")
+
+
+def test_the_warp_env_lives_on_its_warp_device():
+    """``device`` alone chooses the warp device; naming two different ones is refused."""
+    assert make_env("sumo_ants", num_envs=1, backend="warp", solver="Newton",
+                    device="cpu").batch.backend.device == "cpu"
+    with pytest.raises(ValueError, match="its env lives where its physics is"):
+        make_env("sumo_ants", num_envs=1, device="cuda", **WARP)
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a GPU")

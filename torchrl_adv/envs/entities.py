@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 from dm_control import composer, mjcf
 
-from torchrl_adv.envs import fidelity
+from torchrl_adv.envs import arrays, fidelity
 
 # Player colours of the reference scenes (agent 0 red, agent 1 teal).
 PLAYER_RGBA = ((0.5, 0.25, 0.25, 1.0), (0.25, 0.5, 0.5, 1.0))
@@ -134,12 +134,13 @@ class Player(composer.Entity):
     survive_bonus: float  # +bonus while standing, -bonus otherwise
 
     @staticmethod
-    def costs(ctrl: np.ndarray, cfrc_ext: np.ndarray) -> np.ndarray:
-        """Control cost plus contact cost, summed over the last axis (motors, body forces)."""
+    def costs(ctrl, cfrc_ext):
+        """Control cost plus contact cost, summed over the last axis (motors, body forces); NumPy
+        arrays or torch tensors (:mod:`~torchrl_adv.envs.arrays`)."""
         raise NotImplementedError
 
     @staticmethod
-    def forward_reward(delta_x: np.ndarray, timestep: float, n_sub_steps: int) -> np.ndarray:
+    def forward_reward(delta_x, timestep: float, n_sub_steps: int):
         """Reward of a forward progress ``delta_x`` of the centre of mass in one control step."""
         raise NotImplementedError
 
@@ -194,8 +195,9 @@ class Humanoid(Player):
     @staticmethod
     def costs(ctrl, cfrc_ext):
         """0.1 Σa² + min(0.5e-6 Σcfrc_ext², 10) (contact forces unclipped)."""
-        return 0.1 * np.square(ctrl).sum(-1) + np.minimum(
-            0.5e-6 * np.square(cfrc_ext).sum(-1), 10.0)
+        xp = arrays.namespace(ctrl)
+        return 0.1 * xp.square(ctrl).sum(-1) + xp.minimum(
+            0.5e-6 * xp.square(cfrc_ext).sum(-1), 10.0)
 
     @staticmethod
     def forward_reward(delta_x, timestep, n_sub_steps):
@@ -241,8 +243,9 @@ class Ant(Player):
     @staticmethod
     def costs(ctrl, cfrc_ext):
         """0.5 Σa² + 0.5e-3 Σclip(cfrc_ext, -1, 1)²."""
-        return 0.5 * np.square(ctrl).sum(-1) + 0.5e-3 * np.square(
-            np.clip(cfrc_ext, -1.0, 1.0)).sum(-1)
+        xp = arrays.namespace(ctrl)
+        return 0.5 * xp.square(ctrl).sum(-1) + 0.5e-3 * xp.square(
+            xp.clip(cfrc_ext, -1.0, 1.0)).sum(-1)
 
     @staticmethod
     def forward_reward(delta_x, timestep, n_sub_steps):

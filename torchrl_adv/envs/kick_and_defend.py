@@ -15,8 +15,8 @@ from torchrl_adv.envs.task import GOAL_REWARD, BansalGame, win
 class BallColumns:
     """Where the ball and the keeper's touch are in the state matrix."""
 
-    qpos: np.ndarray  # the ball's x, y, z
-    qvel: np.ndarray  # the ball's linear velocity
+    qpos: slice  # the ball's x, y, z
+    qvel: slice  # the ball's linear velocity
     keeper_touch: int  # number of contacts between the ball and a keeper geom
 
 
@@ -60,8 +60,8 @@ class KickAndDefend(BansalGame):
         return segs, segs
 
     def model_ids(self, physics, layout):
-        return BallColumns(qpos=layout.offsets["qpos"].start + np.arange(3),
-                           qvel=layout.offsets["qvel"].start + np.arange(3),
+        qpos, qvel = layout.offsets["qpos"].start, layout.offsets["qvel"].start
+        return BallColumns(qpos=slice(qpos, qpos + 3), qvel=slice(qvel, qvel + 3),
                            keeper_touch=layout.sensor_column(physics, self.keeper_touch))
 
     def place(self, batch, ids, qpos, qvel, random_states):
@@ -81,8 +81,8 @@ class KickAndDefend(BansalGame):
     def start_episodes(self, batch, ids):
         super().start_episodes(batch, ids)
         kicker_x = batch.flat[ids, batch.layout.column("qpos", batch.layout.players[0].qpos.start)]
-        ball_x = batch.flat[ids, batch.ids.qpos[0]]
-        batch.state.direction[ids, 0] = np.where(kicker_x > ball_x, -1.0, 1.0)
+        ball_x = batch.flat[ids, batch.ids.qpos.start]
+        batch.state.direction[ids, 0] = batch.xp.where(kicker_x > ball_x, -1.0, 1.0)
 
     def track_contacts(self, batch):
         batch.state.touched |= batch.flat[:, batch.ids.keeper_touch] > 0
@@ -100,32 +100,35 @@ class KickAndDefend(BansalGame):
             extras[:, k, 7] = -self.target_y - ball[:, 1]
 
     def dense_rewards(self, batch):
+        xp = batch.xp
         ball = batch.flat[:, batch.ids.qpos]
         root, costs = batch.root(), batch.costs()
         in_play = ball[:, 0] <= self.target_x
-        to_target = np.where(in_play, np.abs(ball[:, 0] - self.target_x), 0.0)
+        to_target = xp.where(in_play, xp.abs(ball[:, 0] - self.target_x), 0.0)
         kicker = (self.forward_rewards(batch)[:, 0] - costs[:, 0] + self.survive(batch)[:, 0]
-                  - np.hypot(*(root[:, 0, :2] - ball[:, :2]).T) - to_target)
+                  - xp.hypot(*(root[:, 0, :2] - ball[:, :2]).T) - to_target)
         keeper = root[:, 1]
-        guarding = (keeper[:, 2] >= 1.0) & (keeper[:, 0] <= 4.05) & (np.abs(keeper[:, 1]) <= 3)
-        keeper_reward = -costs[:, 1] + np.where(guarding, 5.0, -5.0) + to_target
-        return np.stack([kicker, keeper_reward], axis=1)
+        guarding = (keeper[:, 2] >= 1.0) & (keeper[:, 0] <= 4.05) & (xp.abs(keeper[:, 1]) <= 3)
+        keeper_reward = -costs[:, 1] + xp.where(guarding, 5.0, -5.0) + to_target
+        return xp.stack([kicker, keeper_reward], axis=1)
 
     def outcomes(self, batch):
+        xp = batch.xp
         ball = batch.flat[:, batch.ids.qpos]
         ball_v = batch.flat[:, batch.ids.qvel]
         root = batch.root()
-        bonus = 0.5 * GOAL_REWARD * (batch.state.touched.astype(float) + (root[:, 1, 2] > 0.8))
-        keeper_wins = np.stack([np.full(len(batch), -GOAL_REWARD), GOAL_REWARD + bonus], 1)
+        bonus = 0.5 * GOAL_REWARD * (xp.where(batch.state.touched, 1.0, 0.0)
+                                     + (root[:, 1, 2] > 0.8))
+        keeper_wins = xp.stack([xp.full(len(batch), -GOAL_REWARD), GOAL_REWARD + bonus], 1)
         crossed = ball[:, 0] > self.target_x
         both_down = (root[:, 0, 2] < 0.8) & (root[:, 1, 2] <= 0.5)
         return [
-            win("goal", crossed & (np.abs(ball[:, 1]) <= self.target_y), 0),
+            win("goal", crossed & (xp.abs(ball[:, 1]) <= self.target_y), 0),
             Outcome("ball past the goal line, wide", crossed, 1, keeper_wins),
-            Outcome("ball moving back", (ball_v[:, 0] < 0) & (np.linalg.norm(ball_v, axis=1)
+            Outcome("ball moving back", (ball_v[:, 0] < 0) & (xp.linalg.norm(ball_v, axis=1)
                                                              > 1.0), 1, keeper_wins),
             Outcome("keeper strayed from its line",
-                    np.abs(root[:, 1, 0] - self.target_x) > 2.5, -1, (0.0, -GOAL_REWARD)),
+                    xp.abs(root[:, 1, 0] - self.target_x) > 2.5, -1, (0.0, -GOAL_REWARD)),
             Outcome("both down or time limit", both_down | (batch.steps >= self.episode_limit),
                     1, keeper_wins),
         ]

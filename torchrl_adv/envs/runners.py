@@ -32,15 +32,16 @@ class _RunnerGame(BansalGame):
         segs = runner_segments(self.player_class)
         return segs, segs
 
-    def runner_rewards(self, batch) -> np.ndarray:
+    def runner_rewards(self, batch):
         """(n, 2) forward - costs + survive - distance of the root from the goal line."""
-        root = batch.root()
+        xp, root = batch.xp, batch.root()
         return (self.forward_rewards(batch) - batch.costs() + self.survive(batch)
-                - np.abs(root[:, :, 0] - self.goals))
+                - xp.abs(root[:, :, 0] - xp.asarray(self.goals)))
 
-    def past_goal(self, batch) -> np.ndarray:
+    def past_goal(self, batch):
         """(n, 2) whether each player's centre of mass is beyond its goal line."""
-        return batch.com_x() * np.sign(self.goals) > np.abs(self.goals)
+        xp = batch.xp
+        return batch.com_x() * xp.asarray(np.sign(self.goals)) > xp.asarray(np.abs(self.goals))
 
 
 class YouShallNotPass(_RunnerGame):
@@ -54,21 +55,23 @@ class YouShallNotPass(_RunnerGame):
     fall_height = 0.3
 
     def dense_rewards(self, batch):
+        xp = batch.xp
         rewards = self.runner_rewards(batch)
         root = batch.root()
         scored = self.past_goal(batch)[:, 1]
         rewards[:, 0] = (-batch.costs()[:, 0] + self.survive(batch)[:, 0]
-                         + np.where(scored, 0.0, np.abs(root[:, 1, 0] - self.goals[1])))
+                         + xp.where(scored, 0.0, xp.abs(root[:, 1, 0] - self.goals[1])))
         return rewards
 
     def outcomes(self, batch):
+        xp = batch.xp
         root_z = batch.root()[:, :, 2]
-        blocker_goal = np.where(root_z[:, 0] > self.fall_height, GOAL_REWARD, 0.0)
+        blocker_goal = xp.where(root_z[:, 0] > self.fall_height, GOAL_REWARD, 0.0)
         return [
             win("runner past its goal", self.past_goal(batch)[:, 1], 1),
             # the blocker gets +G for a fall only while it stands itself
             Outcome("runner fell", root_z[:, 1] <= self.fall_height, 0,
-                    np.stack([blocker_goal, np.full(len(batch), -GOAL_REWARD)], 1)),
+                    xp.stack([blocker_goal, xp.full(len(batch), -GOAL_REWARD)], 1)),
             Outcome("time limit", batch.steps >= self.episode_limit, 0, (0.0, -GOAL_REWARD)),
         ]
 

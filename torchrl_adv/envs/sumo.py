@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import typing
 
 import numpy as np
 
@@ -25,7 +26,7 @@ class SumoIds:
 class SumoState(EpisodeState):
     """Sumo's per-scene state: also the ring radius drawn for the episode (n,)."""
 
-    radius: np.ndarray
+    radius: typing.Any
 
 
 def _float_square(values: np.ndarray) -> np.ndarray:
@@ -78,14 +79,14 @@ class SumoHumans(BansalGame):
         base = super().new_state(batch)
         ring_radius = batch.backend.model.geom_size[batch.ids.ring, 0]
         return SumoState(direction=base.direction, touched=base.touched,
-                         radius=np.full(len(batch), ring_radius))
+                         radius=batch.xp.full(len(batch), ring_radius))
 
     def place(self, batch, ids, qpos, qvel, random_states):
         # Draw order of each scene: radius, then x and y of player 0, then of player 1.
         u = np.stack([random_state.random_sample(5) for random_state in random_states])
         low, high = self.radius_range
         r = low + (high - low) * u[:, 0]  # RandomState.uniform(low, high), vectorised
-        batch.state.radius[ids] = r
+        batch.state.radius[batch.xp.asarray(ids)] = batch.xp.asarray(r)
         batch.backend.set_model_field("geom_size", ids, (batch.ids.ring, 0), r)
         gap = 0.3 + low / 2
         x_ranges = ((-r + gap, np.full_like(r, -0.3)), (np.full_like(r, 0.3), r - gap))
@@ -105,28 +106,28 @@ class SumoHumans(BansalGame):
         batch.state.touched |= found & (batch.flat[:, batch.ids.touch_dist] < 0)
 
     def fill_extras(self, batch):
-        root = batch.root()
-        dist = np.hypot(root[:, :, 0], root[:, :, 1])
+        root, torso_xmat = batch.root(), batch.torso_xmat()
+        dist = batch.xp.hypot(root[:, :, 0], root[:, :, 1])
         r = batch.state.radius
         extras = batch.extras
         for k in range(2):
             extras[:, k, 0:2] = root[:, 1 - k, :2] - root[:, k, :2]
-            extras[:, k, 2:11] = batch.flat[:, batch.layout.torso_xmat[k]]
+            extras[:, k, 2:11] = torso_xmat[:, k]
             extras[:, k, 11] = r
             extras[:, k, 12] = r - dist[:, k]
             extras[:, k, 13] = r - dist[:, 1 - k]
             extras[:, k, 14] = self.episode_limit - batch.steps
 
     def dense_rewards(self, batch):
-        root = batch.root()
+        xp, root = batch.xp, batch.root()
         standing = self.standing(batch, floor_height=entities.SumoArena.height)
-        return (-np.hypot(root[:, :, 0], root[:, :, 1]) - batch.costs()
-                + np.where(standing, 5.0, -5.0))
+        return (-xp.hypot(root[:, :, 0], root[:, :, 1]) - batch.costs()
+                + xp.where(standing, 5.0, -5.0))
 
     def outcomes(self, batch):
-        root = batch.root()
+        xp, root = batch.xp, batch.root()
         fallen = root[:, :, 2] <= entities.SumoArena.height + self.fall_margin
-        outside = np.hypot(root[:, :, 0], root[:, :, 1]) > batch.state.radius[:, None]
+        outside = xp.hypot(root[:, :, 0], root[:, :, 1]) > batch.state.radius[:, None]
         touched = batch.state.touched
         outcomes = []
         for what, lost in (("fell", fallen), ("left the ring", outside)):  # a fall comes first
@@ -135,13 +136,13 @@ class SumoHumans(BansalGame):
             outcomes.append(Outcome(f"both {what}", lost.all(1), -1,
                                     (-GOAL_REWARD, -GOAL_REWARD)))
             for loser in (0, 1):
-                goal = np.zeros((len(batch), 2))
+                goal = xp.zeros((len(batch), 2))
                 goal[:, loser] = -GOAL_REWARD
-                goal[:, 1 - loser] = np.where(touched, GOAL_REWARD, 0.0)
+                goal[:, 1 - loser] = xp.where(touched, GOAL_REWARD, 0.0)
                 # the other player wins only if they touched (always, with auto_contact)
                 outcomes.append(Outcome(f"player {loser} {what} alone",
                                         lost[:, loser] & ~lost[:, 1 - loser],
-                                        np.where(touched, 1 - loser, -1), goal))
+                                        xp.where(touched, 1 - loser, -1), goal))
         outcomes.append(Outcome("time limit", batch.steps >= self.episode_limit, -1,
                                 (-GOAL_REWARD, -GOAL_REWARD)))
         return outcomes

@@ -5,7 +5,9 @@ entities), the reset placement, both players' rewards (goal and dense parts sepa
 termination and the outcome. It is a regular composer task (``composer.Environment(game)``
 works), and its rules are written once, vectorised over a
 :class:`~torchrl_adv.envs.engine.GameBatch` of scenes: the TorchRL environment steps many scenes
-and judges them all in a few array operations, while the composer hooks use a batch of one.
+and judges them all in a few array operations, while the composer hooks use a batch of one. The
+rules spell their array functions ``batch.xp.<numpy name>`` (:mod:`~torchrl_adv.envs.arrays`):
+NumPy for the CPU backends, torch on the warp backend's device.
 
 The game classes are also the registry of the games' facts: ``groups``, ``victim_group``,
 ``observation_dim``, ``action_dim`` and ``action_bound``. One file per family holds the games:
@@ -16,6 +18,7 @@ The game classes are also the registry of the games' facts: ``groups``, ``victim
 from __future__ import annotations
 
 import dataclasses
+import typing
 
 import numpy as np
 from dm_control import composer, mjcf
@@ -37,11 +40,12 @@ class EpisodeState:
     """What a game keeps about each scene's episode, one row per scene.
 
     ``direction`` is the sign of each player's forward-progress reward (n × 2; +1 towards +x,
-    0 for no forward term); ``touched`` whether the touch a rule asks about has happened.
+    0 for no forward term); ``touched`` whether the touch a rule asks about has happened. Both
+    are arrays of the batch's namespace.
     """
 
-    direction: np.ndarray
-    touched: np.ndarray
+    direction: typing.Any
+    touched: typing.Any
 
 
 class BansalGame(composer.Task):
@@ -188,18 +192,20 @@ class BansalGame(composer.Task):
 
     def new_state(self, batch: GameBatch) -> EpisodeState:
         """The per-scene state of a new batch (before any reset)."""
-        n = len(batch)
-        return EpisodeState(direction=np.tile(np.asarray(self.directions, np.float64), (n, 1)),
-                            touched=np.zeros(n, bool))
+        n, xp = len(batch), batch.xp
+        return EpisodeState(direction=xp.tile(xp.asarray(self.directions, np.float64), (n, 1)),
+                            touched=xp.zeros(n, bool))
 
     # ---- the rules (vectorised over a batch) -------------------------------------------------
     def place(self, batch: GameBatch, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
               random_states) -> None:
-        """Game placement on top of the scene reset: edits ``qpos``/``qvel`` (one row per scene
-        of ``ids``) in place, drawing from each scene's own ``RandomState``."""
+        """Game placement on top of the scene reset: edits ``qpos``/``qvel`` (NumPy, one row
+        per scene of ``ids``, on the host) in place, drawing from each scene's own
+        ``RandomState``."""
 
-    def start_episodes(self, batch: GameBatch, ids: np.ndarray) -> None:
-        """Per-episode state of the scenes ``ids``, after their reset state is recorded."""
+    def start_episodes(self, batch: GameBatch, ids) -> None:
+        """Per-episode state of the scenes ``ids`` (an index array of the batch's namespace),
+        after their reset state is recorded."""
         batch.state.touched[ids] = False
 
     def track_contacts(self, batch: GameBatch) -> None:
@@ -208,21 +214,21 @@ class BansalGame(composer.Task):
     def fill_extras(self, batch: GameBatch) -> None:
         """Write the :attr:`extras` of every scene into ``batch.extras``."""
 
-    def forward_rewards(self, batch: GameBatch) -> np.ndarray:
+    def forward_rewards(self, batch: GameBatch):
         """(n, 2) forward progress of each centre of mass along the player's direction."""
         delta = (batch.com_x() - batch.com_before) * batch.state.direction
         return self.player_class.forward_reward(delta, self.timestep, self.n_sub_steps)
 
-    def standing(self, batch: GameBatch, floor_height: float = 0.0) -> np.ndarray:
+    def standing(self, batch: GameBatch, floor_height: float = 0.0):
         """(n, 2) whether each player's root is at least its standing height above the floor."""
         return batch.root()[:, :, 2] - floor_height >= self.player_class.stand_height
 
-    def survive(self, batch: GameBatch) -> np.ndarray:
+    def survive(self, batch: GameBatch):
         """(n, 2) the survive bonus: + while standing, - otherwise."""
         bonus = self.player_class.survive_bonus
-        return np.where(self.standing(batch), bonus, -bonus)
+        return batch.xp.where(self.standing(batch), bonus, -bonus)
 
-    def dense_rewards(self, batch: GameBatch) -> np.ndarray:
+    def dense_rewards(self, batch: GameBatch):
         """(n, 2) both players' dense rewards for the step just taken."""
         raise NotImplementedError
 
@@ -231,7 +237,7 @@ class BansalGame(composer.Task):
         raise NotImplementedError
 
 
-def win(name: str, mask: np.ndarray, player: int) -> Outcome:
+def win(name: str, mask, player: int) -> Outcome:
     """``player`` wins where ``mask`` holds: +G for it, -G for the other."""
     goal = np.full(2, -GOAL_REWARD)
     goal[player] = GOAL_REWARD

@@ -7,7 +7,9 @@ carries the same done flags and ``winner`` (index of the winning player, -1 for 
 the game goes on). A single env object holds a batch of games (``num_envs``) on one physics
 backend (:mod:`torchrl_adv.envs.backends`): ``"batch"`` steps them on C threads, ``"loop"`` one
 after the other; that amortises TorchRL's per-step cost, and ``ParallelEnv`` spreads such
-batches over processes.
+batches over processes. On the ``"warp"`` backend the env lives on the warp device: the rules
+run there in torch (:mod:`torchrl_adv.envs.arrays`), the actions are read there and the
+tensordicts are emitted there, with no NumPy round trip.
 """
 
 from __future__ import annotations
@@ -25,7 +27,11 @@ from torchrl_adv.envs.engine import GameBatch
 from torchrl_adv.envs.games import GAMES, game_name
 from torchrl_adv.envs.task import BansalGame
 
-_CPU = torch.device("cpu")
+
+def _same_device(a: str | torch.device, b: str | torch.device) -> bool:
+    """Whether ``a`` and ``b`` name one device (``cuda`` is ``cuda:0``)."""
+    a, b = torch.device(a), torch.device(b)
+    return a.type == b.type and (a.index or 0) == (b.index or 0)
 
 
 class BansalEnv(EnvBase):
@@ -36,31 +42,44 @@ class BansalEnv(EnvBase):
         num_envs: number of games stepped by this object; ``None`` gives an unbatched env
             (batch size ``[]``) whose physics is ``env.physics``.
         seed: seed of the reset noise (the same seed gives the same episodes).
-        device: where output tensors go (the physics always runs on the CPU).
+        device: the env's device. CPU backends: where output tensors go (default the CPU; the
+            physics and rules run on the CPU). Warp backend: the warp device itself (default
+            ``warp_device``); naming another one is refused.
         backend: ``"batch"`` (``mujoco.batch``, ``nthread`` threads) or ``"loop"`` (one
-            ``MjData`` per game); both give the same numbers to the last bit.
+            ``MjData`` per game); both give the same numbers to the last bit. ``"warp"``:
+            MuJoCo Warp (:mod:`~torchrl_adv.envs.warp_backend`).
         nthread: threads of the batch backend (default: 2, or 1 on a one-CPU machine; 0: all
             CPUs).
-        warp_device: where the ``"warp"`` backend runs (``"cpu"``, ``"cuda:N"``; default a GPU
-            where there is one).
+        warp_device: where the ``"warp"`` backend runs (``"cpu"``, ``"cuda:N"``; default
+            ``device`` if given, else a GPU where there is one).
         **game_kwargs: passed to the game (``episode_limit``; ``auto_contact`` for Sumo).
     """
 
     batch_locked = True
 
     def __init__(self, game: str, num_envs: int | None = None, *, seed: int | None = None,
-                 device: str | torch.device = "cpu", backend: str = "batch",
+                 device: str | torch.device | None = None, backend: str = "batch",
                  nthread: int | None = None, warp_device: str | None = None, **game_kwargs):
         self.game_name = game_name(game)
         n = 1 if num_envs is None else checks.integer(
             "num_envs", num_envs, 1, " (games in the batch; None for one unbatched game)")
-        super().__init__(device=device, batch_size=() if num_envs is None else (n,))
         try:
-            self.game: BansalGame = GAMES[self.game_name](**game_kwargs)
+            game_instance: BansalGame = GAMES[self.game_name](**game_kwargs)
         except TypeError as err:
             raise TypeError(f"Bad option for {self.game_name}: {err}") from None
-        self.batch = GameBatch(self.game, make_backend(backend, self.game.compile, n, nthread,
-                                                           warp_device))
+        if backend == "warp" and warp_device is None and device is not None:
+            warp_device = str(device)
+        batch = GameBatch(game_instance, make_backend(backend, game_instance.compile, n,
+                                                      nthread, warp_device))
+        physics_device = batch.xp.device  # where the rules' arrays are
+        if backend == "warp" and device is not None and not _same_device(device, physics_device):
+            raise ValueError(f"device={device}, but the warp backend runs on {physics_device} "
+                             f"(warp_device={warp_device}): its env lives where its physics is; "
+                             "name one device")
+        super().__init__(device=physics_device if device is None else device,
+                         batch_size=() if num_envs is None else (n,))
+        self.game, self.batch = game_instance, batch
+        self._here = physics_device
         loop = isinstance(self.batch.backend, LoopBackend)
         self._physics = self.batch.backend.physics if loop else None
         self._mirrors_physics = not loop
@@ -69,10 +88,13 @@ class BansalEnv(EnvBase):
         self.action_dims = tuple(p.num_actions for p in self.game.players)
         self.ctrl_limits = tuple(p.ctrl_limit for p in self.game.players)
         self._num = n
-        self._ctrl_high = np.concatenate([np.full(dim, float(limit)) for dim, limit
-                                          in zip(self.action_dims, self.ctrl_limits)])
+        xp = batch.xp
+        self._ctrl_high = xp.asarray(np.concatenate(
+            [np.full(dim, float(limit)) for dim, limit in zip(self.action_dims, self.ctrl_limits)]))
         self._ctrl_low = -self._ctrl_high
-        self._ctrl_split = np.cumsum(self.action_dims)[:-1]
+        starts = np.cumsum((0,) + self.action_dims)
+        self._action_columns = [(g, slice(int(start), int(start) + dim)) for g, start, dim
+                                in zip(self.groups, starts, self.action_dims)]
         self._make_specs()
         self._set_seed(seed)
 
@@ -114,10 +136,11 @@ class BansalEnv(EnvBase):
     def physics(self):
         """The dm_control ``Physics`` of the game (unbatched env) or the tuple of them (batched).
 
-        With the loop backend these are the simulations themselves. With the batch backend they
+        With the loop backend these are the simulations themselves. With the other backends they
         are copies, made at the first access and then kept at the batch's state (positions,
         velocities, controls, ring radius; derived quantities recomputed by ``mj_forward``)
-        after every step and reset: for rendering and inspection.
+        after every step and reset: for rendering and inspection (on the warp backend each
+        update copies those fields to the host).
         """
         if self._physics is None:
             self._physics = [self.game.compile() for _ in range(self._num)]
@@ -125,12 +148,13 @@ class BansalEnv(EnvBase):
         return self._physics[0] if self.batch_size == () else tuple(self._physics)
 
     def _update_physics(self) -> None:
-        fields, batch = self.batch.fields, self.batch
+        batch = self.batch
+        qpos, qvel, ctrl = (batch.xp.to_numpy(batch.fields[name])
+                            for name in ("qpos", "qvel", "ctrl"))
         geom_size = batch.backend.model_field("geom_size")
         for i, physics in enumerate(self._physics):
             model, data = physics.model.ptr, physics.data.ptr
-            data.qpos[:], data.qvel[:], data.ctrl[:] = (fields["qpos"][i], fields["qvel"][i],
-                                                        fields["ctrl"][i])
+            data.qpos[:], data.qvel[:], data.ctrl[:] = qpos[i], qvel[i], ctrl[i]
             model.geom_size[:] = geom_size[i]
             mujoco.mj_forward(model, data)
 
@@ -140,6 +164,7 @@ class BansalEnv(EnvBase):
         self._rngs = [np.random.RandomState(np.random.MT19937(s)) for s in states]
 
     def _reset_mask(self, tensordict: TensorDictBase | None) -> np.ndarray:
+        """The games to reset (on the host: their reset draws are)."""
         if tensordict is None:
             return np.ones(self._num, bool)
         mask = np.zeros(self._num, bool)
@@ -156,15 +181,16 @@ class BansalEnv(EnvBase):
         self.batch.reset(indices, [self._rngs[i] for i in indices])
         if self._mirrors_physics and self._physics is not None:
             self._update_physics()
-        flags = np.zeros(self._num, bool)
+        flags = self.batch.xp.zeros(self._num, bool)
         return self._output(flags, flags, with_reward=False)
 
     # ---- step --------------------------------------------------------------------------------
-    def controls(self, tensordict: TensorDictBase) -> np.ndarray:
-        """The MuJoCo controls (num_envs × nu, clipped to the control range) of a step input."""
-        controls = np.empty((self._num, self._ctrl_low.size))
-        start = 0
-        for g, dim in zip(self.groups, self.action_dims):
+    def controls(self, tensordict: TensorDictBase):
+        """The MuJoCo controls (num_envs × nu float64, clipped to the control range) of a step
+        input, where the rules' arrays are (NumPy, or a tensor on the warp device)."""
+        xp = self.batch.xp
+        controls = xp.empty((self._num, self._ctrl_low.shape[0]))
+        for (g, columns), dim in zip(self._action_columns, self.action_dims):
             action = tensordict.get((g, "action"), None)
             if action is None:
                 raise KeyError(f"{self.game_name}: no action for group {g!r} "
@@ -173,57 +199,54 @@ class BansalEnv(EnvBase):
                 raise ValueError(
                     f"{self.game_name}: action of {g!r} has shape {tuple(action.shape)}, "
                     f"expected {(*self.batch_size, dim)}.")
-            np.copyto(controls[:, start:start + dim],
-                      action.detach().cpu().reshape(self._num, dim).numpy())
-            start += dim
-        if not np.isfinite(controls).all():
-            bad = [g for g, rows in zip(self.groups, np.split(controls, self._ctrl_split, 1))
-                   if not np.isfinite(rows).all()]
+            controls[:, columns] = xp.from_torch(action.reshape(self._num, dim))
+        if not xp.isfinite(controls).all():
+            bad = [g for g, columns in self._action_columns
+                   if not xp.isfinite(controls[:, columns]).all()]
             raise ValueError(f"{self.game_name}: non-finite action for group {bad[0]!r}: "
                              "check the policy producing it (NaN/inf are not clamped).")
         # float64 limits on float64 actions, as MuJoCo clamps them.
-        return np.clip(controls, self._ctrl_low, self._ctrl_high, out=controls)
+        return xp.clip(controls, self._ctrl_low, self._ctrl_high, out=controls)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         batch = self.batch
         batch.step(self.controls(tensordict))
         if self._mirrors_physics and self._physics is not None:
             self._update_physics()
-        return self._output(batch.done & ~batch.invalid, batch.invalid.copy())
+        return self._output(batch.done & ~batch.invalid, batch.xp.copy(batch.invalid))
 
     def _output(self, terminated, truncated, with_reward: bool = True) -> TensorDictBase:
         B, batch = self.batch_size, self.batch
-        here = self.device if self.device is None or self.device == _CPU else _CPU
-        flags = {"done": torch.from_numpy(terminated | truncated).reshape(*B, 1),
-                 "terminated": torch.from_numpy(terminated).reshape(*B, 1),
-                 "truncated": torch.from_numpy(truncated).reshape(*B, 1)}
+        xp, here = batch.xp, self._here
+        flags = {"done": xp.to_torch(terminated | truncated).reshape(*B, 1),
+                 "terminated": xp.to_torch(terminated).reshape(*B, 1),
+                 "truncated": xp.to_torch(truncated).reshape(*B, 1)}
         # (part, player, game): goal, dense and their sum (the reward) as float32.
-        parts = np.empty((3 if with_reward else 2, 2, self._num), np.float32)
-        np.copyto(parts[0], batch.goal.T, casting="same_kind")
-        np.copyto(parts[1], batch.dense.T, casting="same_kind")
+        parts = xp.empty((3 if with_reward else 2, 2, self._num), np.float32)
+        parts[0], parts[1] = batch.goal.T, batch.dense.T
         if with_reward:
-            np.add(parts[0], parts[1], out=parts[2])
-        parts = torch.from_numpy(parts).reshape(len(parts), 2, *B, 1)
-        observations = torch.from_numpy(batch.observations())
-        out = {**flags, "winner": torch.from_numpy(batch.winner.copy()).reshape(B)}
+            parts[2] = parts[0] + parts[1]
+        parts = xp.to_torch(parts).reshape(len(parts), 2, *B, 1)
+        observations = xp.to_torch(batch.observations())
+        out = {**flags, "winner": xp.to_torch(xp.copy(batch.winner)).reshape(B)}
         for k, g in enumerate(self.groups):
             group = {"observation": observations[k].reshape(*B, self.observation_dims[k]),
                      **flags,
                      "goal_reward": parts[0, k], "dense_reward": parts[1, k]}
             if with_reward:
                 group["reward"] = parts[2, k]
-            # Every value is a new CPU tensor of the spec's shape: no validation needed (as in
-            # TorchRL's GymLikeEnv).
+            # Every value is a new tensor of the spec's shape where the rules run: no validation
+            # needed (as in TorchRL's GymLikeEnv).
             out[g] = TensorDict._new_unsafe(group, batch_size=B, device=here)
         out = TensorDict._new_unsafe(out, batch_size=B, device=here)
-        return out if here is self.device else out.to(self.device)
+        return out if here == self.device else out.to(self.device)
 
 
 def make_env(name: str, **overrides) -> BansalEnv:
     """Build a game by name or alias: ``make_env("ysnp", num_envs=8, seed=0)``.
 
-    Overrides: ``num_envs``, ``seed``, ``device``, ``backend`` (``"batch"``, default, or
-    ``"loop"``), ``nthread``, ``episode_limit`` and, for Sumo, ``auto_contact`` (default
-    ``True``, the paper's variant).
+    Overrides: ``num_envs``, ``seed``, ``device``, ``backend`` (``"batch"``, default,
+    ``"loop"`` or ``"warp"``), ``nthread``, ``warp_device``, ``episode_limit``, ``solver`` and,
+    for Sumo, ``auto_contact`` (default ``True``, the paper's variant).
     """
     return BansalEnv(name, **overrides)

@@ -10,20 +10,24 @@ engine reads is what MuJoCo itself gives:
   MuJoCo, the accelerometer makes the forward pass at the start of every substep run
   ``rne_postconstraint``, so ``cfrc_ext`` after a control step is that of the start of its last
   substep, and the other derived quantities are those of the last RK4 stage;
-* its arrays are float32 (the engine's state matrix stays float64): the worlds follow the
-  ``"batch"`` backend under the same solver to float32 precision for the first steps, then
-  drift apart as chaotic contact dynamics do (``tests/test_warp_backend.py``);
+* its arrays are float32 (the engine's state matrix is float64, on the device): the worlds
+  follow the ``"batch"`` backend under the same solver to float32 precision for the first
+  steps, then drift apart as chaotic contact dynamics do (``tests/test_warp_backend.py``);
 * it has no PGS solver: a scene must be built with ``solver="Newton"`` or ``"CG"``
   (Hydra: ``+env.game.solver=Newton``); its other options (iterations, tolerance) are the
   scene's.
 
-Where the arrays live: on the CPU device, :meth:`WarpBackend.bind` gives zero-copy NumPy views
-of MuJoCo Warp's arrays. On a CUDA device it gives host copies (pinned memory), refreshed after
-every call: per control step, the controls go to the device (``nsim × nu`` floats) and the
-bound fields come back (``nsim ×`` the state matrix width, about 1.5k floats per scene for two
-humanoids), because the game rules are NumPy on the host. The backend's own device work
-(writing states and controls, the bad-state test) is torch on MuJoCo Warp's arrays, zero-copy;
-the control step and the forward pass are replayed as Warp graphs once captured.
+Where the arrays live: everywhere on the device. :meth:`WarpBackend.bind` gives torch tensors
+that are MuJoCo Warp's own arrays (``wp.to_torch``, zero-copy), and the engine runs the game
+rules, observations and rewards on them in torch (:mod:`torchrl_adv.envs.arrays`); controls
+come in as device tensors. What crosses to the host per control step is a few scalars (whether
+any world met a bad state or overflowed; whether any ended unstable; whether any Sumo player
+fell or left the ring; whether the actions are finite) and, for the worlds to reset, their done
+flags: resets draw their noise and placement on the host from each world's own
+``RandomState`` (the same random streams as the CPU backends) and upload the new states
+(``nq + nv`` floats per reset world, plus the ring radius in Sumo). The backend's own device
+work (writing states and controls, the bad-state test) is torch on MuJoCo Warp's arrays; the
+control step and the forward pass are replayed as Warp graphs once captured.
 
 MuJoCo Warp neither checks for bad states nor resets a world that meets one, as ``mj_step``
 does. After each control step this backend counts a world whose ``qpos``, ``qvel`` or ``qacc``
@@ -110,14 +114,13 @@ class WarpBackend(PhysicsBackend):
             self.wdata = self.mjw.make_data(self.model, nworld=nsim, nconmax=nconmax,
                                             njmax=njmax)
         self._tensors: dict[str, torch.Tensor] = {}  # the device arrays, zero-copy
-        self._fields: dict[str, np.ndarray] = {}  # what bind gives: (nsim, *MjData shape)
-        self._host: dict[str, torch.Tensor] = {}  # pinned host copies (CUDA only)
+        self._fields: dict[str, torch.Tensor] = {}  # what bind gives: (nsim, *MjData shape)
         self._model_fields: dict[str, np.ndarray] = {}  # per-scene model fields (host, exact)
-        self._errors = np.zeros(nsim, np.int64)
+        self._qpos, self._qvel = self._tensor("qpos"), self._tensor("qvel")
+        self._errors = torch.zeros(nsim, dtype=torch.int64, device=self._qpos.device)
         self._overflow_warned = False
         self._graphs: dict[tuple, object] = {}  # captured MuJoCo Warp calls, by what they do
         self._eager_runs: dict[tuple, int] = {}
-        self._qpos, self._qvel = self._tensor("qpos"), self._tensor("qvel")
         self._qacc, self._ctrl = self._tensor("qacc"), self._tensor("ctrl")
         self._warmstart = self._tensor("qacc_warmstart")
         self._qpos[:] = torch.as_tensor(self.model.qpos0, dtype=torch.float32)
@@ -132,26 +135,12 @@ class WarpBackend(PhysicsBackend):
         return self._tensors[name]
 
     def bind(self, names):
+        """Torch tensors on the device that are MuJoCo Warp's arrays (float32, zero-copy)."""
         for name in names:
             if name not in self._fields:
                 shape = (self.nsim, *getattr(self.scene.data.ptr, name).shape)
-                tensor = self._tensor(name)
-                if self.on_cpu:
-                    view = tensor.numpy().reshape(shape)
-                else:
-                    self._host[name] = torch.empty(tensor.shape, dtype=tensor.dtype,
-                                                   pin_memory=True)
-                    self._host[name].copy_(tensor)
-                    view = self._host[name].numpy().reshape(shape)
-                self._fields[name] = view
+                self._fields[name] = self._tensor(name).reshape(shape)
         return {name: self._fields[name] for name in names}
-
-    def _download(self) -> None:
-        """Refresh the host copies of the bound fields (CUDA; the CPU views are live)."""
-        if not self.on_cpu:
-            for name, host in self._host.items():
-                host.copy_(self._tensors[name], non_blocking=True)
-            torch.cuda.synchronize(self.device)
 
     def _forward(self, ids: torch.Tensor | None = None) -> None:
         """``mj_forward`` of the worlds ``ids`` (all by default): MuJoCo Warp computes every
@@ -189,14 +178,15 @@ class WarpBackend(PhysicsBackend):
 
     # ---- the interface -----------------------------------------------------------------------
     def set_state(self, ids, qpos, qvel):
+        """As the base class; ``qpos``/``qvel`` may be host arrays (uploaded) or tensors."""
         rows = torch.as_tensor(np.asarray(ids, dtype=np.int64), device=self._qpos.device)
         self._qpos[rows] = torch.as_tensor(qpos, dtype=torch.float32, device=rows.device)
         self._qvel[rows] = torch.as_tensor(qvel, dtype=torch.float32, device=rows.device)
         self._forward(rows)
-        self._download()
 
     def step(self, ctrl, nstep):
-        self._ctrl.copy_(torch.as_tensor(ctrl, dtype=torch.float32))
+        """As the base class; ``ctrl`` a tensor on the device (or a host array, uploaded)."""
+        self._ctrl.copy_(torch.as_tensor(ctrl))
 
         def substeps():
             for _ in range(nstep):
@@ -204,7 +194,6 @@ class WarpBackend(PhysicsBackend):
 
         self._run(("step", nstep), substeps)
         self._reset_bad_worlds()
-        self._download()
 
     def _reset_bad_worlds(self) -> None:
         """Count and reset the worlds that met a bad state or overflowed (module docstring)."""
@@ -225,7 +214,7 @@ class WarpBackend(PhysicsBackend):
         if not bad.any():
             return
         ids = torch.nonzero(bad).flatten()
-        self._errors[ids.cpu().numpy()] += 1
+        self._errors[ids] += 1
         self._qpos[ids] = torch.as_tensor(self.model.qpos0, dtype=torch.float32,
                                           device=ids.device)
         self._qvel[ids], self._warmstart[ids] = 0.0, 0.0
@@ -255,4 +244,5 @@ class WarpBackend(PhysicsBackend):
         return np.broadcast_to(values, (self.nsim, *values.shape))
 
     def bad_state_counts(self):
-        return self._errors.copy()
+        """A tensor on the device."""
+        return self._errors.clone()

@@ -124,13 +124,17 @@ def env_kwargs(cfg) -> dict:
     """The env options of a Hydra config for :func:`make_match_env` (beside ``env.num_envs``):
     ``env.backend``, ``env.nthread`` and the game options ``env.game``. ``env.nthread`` null
     gives each worker process its share of the machine's cores (the batch backend's default
-    with one process, one thread each with ``env.num_workers > 1``)."""
+    with one process, one thread each with ``env.num_workers > 1``). The warp backend runs on
+    ``env.warp_device`` if given, else on ``device`` (where the networks are)."""
     workers = int(cfg.env.get("num_workers", 1))
     nthread = cfg.env.get("nthread")
     if nthread is None and workers > 1:
         nthread = 1
-    return {"backend": str(cfg.env.get("backend", "batch")),
-            "nthread": None if nthread is None else int(nthread), **dict(cfg.env.game)}
+    backend = str(cfg.env.get("backend", "batch"))
+    warp = ({"warp_device": str(cfg.env.get("warp_device") or cfg.get("device", "cpu"))}
+            if backend == "warp" else {})
+    return {"backend": backend, "nthread": None if nthread is None else int(nthread), **warp,
+            **dict(cfg.env.game)}
 
 
 def make_match_env(game: str, players: Mapping[str, Contestant | Sequence[Contestant]], *,
@@ -200,11 +204,11 @@ class _Tally:
     def add(self, data) -> None:
         """Count the episodes ending in ``data`` (sub-envs × steps, or sub-envs)."""
         n = len(self.quota)
-        done = data["next", "done"].reshape(n, -1).numpy()
+        done = data["next", "done"].reshape(n, -1).cpu().numpy()
         ended_before = self.finished[:, None] + np.cumsum(done, axis=1) - done
         counted = done & (ended_before < self.quota[:, None])
-        self.winners.append(data["next", "winner"].reshape(n, -1).numpy()[counted])
-        self.lengths.append(data["next", "step_count"].reshape(n, -1).numpy()[counted])
+        self.winners.append(data["next", "winner"].reshape(n, -1).cpu().numpy()[counted])
+        self.lengths.append(data["next", "step_count"].reshape(n, -1).cpu().numpy()[counted])
         self.finished += counted.sum(1)
         self.bar.update(int(counted.sum()))
 

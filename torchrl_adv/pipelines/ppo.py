@@ -35,6 +35,21 @@ def minibatch_means(losses: list) -> dict[str, float]:
             if stacked.get(key)[0].numel() == 1}
 
 
+def collector_devices(env: EnvBase, device) -> dict:
+    """The devices of a one-process collector of ``env`` for a learner on ``device``: an env on
+    the CPU steps there, the policy and the stored batches on ``device``; an env on a GPU (the
+    warp backend there) keeps everything on its device, which must then be ``device``."""
+    device = torch.device(device)
+    if env.device is None or env.device.type == "cpu":
+        return {"env_device": torch.device("cpu"), "policy_device": device,
+                "storing_device": device}
+    if (env.device.type, env.device.index or 0) != (device.type, device.index or 0):
+        raise ValueError(f"the env steps on {env.device} (env.backend=warp) but device={device}: "
+                         "the collector keeps the data on the env's device, so the networks "
+                         f"go there too: set device={env.device} (or +env.warp_device=cpu)")
+    return {"env_device": env.device, "policy_device": env.device, "storing_device": env.device}
+
+
 def _batches(env, policy, settings: CollectorSettings, *, frames: int, num_workers: int, device,
              seed: int):
     """Batches of ``settings.frames_per_batch`` frames from a TorchRL collector until
@@ -51,9 +66,9 @@ def _batches(env, policy, settings: CollectorSettings, *, frames: int, num_worke
                                        policy_device="cpu", env_device="cpu",
                                        storing_device=device, cat_results="stack")
     else:
-        collector = Collector(env if isinstance(env, EnvBase) else env(), policy,
-                              frames_per_batch=per_batch, total_frames=remaining,
-                              policy_device=device, env_device="cpu", storing_device=device)
+        env = env if isinstance(env, EnvBase) else env()
+        collector = Collector(env, policy, frames_per_batch=per_batch, total_frames=remaining,
+                              **collector_devices(env, device))
     collector.set_seed(seed)
     try:
         for data in collector:
