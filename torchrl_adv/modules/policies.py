@@ -6,7 +6,9 @@ trained and released agents are interchangeable. ``g`` below is the group the po
 
 Actor (``AgentPolicy.actor``, a :class:`torchrl.modules.ProbabilisticActor`; Gaussian with
 ``scale = exp(logstd)``; samples by default, the mean under
-``set_exploration_type(ExplorationType.DETERMINISTIC)``):
+``set_exploration_type(ExplorationType.DETERMINISTIC)``; a frozen MLP policy's actor is a
+:class:`GaussianCollectionActor`, the same keys and bits in one module without the
+distribution a loss needs):
 
 * reads ``(g, "observation")`` ``[..., obs_dim]``;
 * writes ``(g, "action")``, ``(g, "loc")``, ``(g, "scale")`` ``[..., act_dim]`` and
@@ -32,18 +34,21 @@ Baselines ``Rand`` (uniform over the group's control range) and ``Zero`` read
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import (
     InteractionType,
     TensorDictModule,
     TensorDictModuleBase,
     TensorDictSequential,
 )
+from tensordict.nn.probabilistic import interaction_type
 from torch import nn
 from torchrl.envs.transforms import TensorDictPrimer
 from torchrl.modules import IndependentNormal, LSTMModule, ProbabilisticActor, ValueOperator
@@ -85,6 +90,51 @@ class ZeroAction(nn.Module):
         return observation.new_zeros((*observation.shape[:-1], self.act_dim))
 
 
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
+
+
+class GaussianCollectionActor(TensorDictModuleBase):
+    """An MLP network's Gaussian actor in one module, for collectors (no loss can use it).
+
+    It reads and writes the keys of the :class:`~torchrl.modules.ProbabilisticActor` that
+    :func:`wrap_network` builds on the same network, with the same bits: the loc and scale of
+    the network, the sample ``loc + eps * scale`` with ``eps`` drawn as ``Normal.rsample`` draws
+    it (one ``normal_`` of the loc's shape from the global generator) or the loc under a
+    deterministic interaction type, and ``Independent(Normal).log_prob``'s expression summed
+    over the action. It holds the network's modules themselves, so it always acts with the
+    learner's current weights."""
+
+    def __init__(self, network: MlpPolicyNetwork, group: str, activations: bool = False):
+        super().__init__()
+        self.obs_normalizer, self.policy = network.obs_normalizer, network.policy
+        self.group, self.activations = group, activations
+        self.in_keys = [(group, "observation")]
+        self.out_keys = _keys(group, "loc", "scale", *(["activations"] if activations else []),
+                              "action", "action_log_prob")
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        group = self.group
+        loc, scale, activations = self.policy(
+            self.obs_normalizer(tensordict.get((group, "observation"))))
+        mode = interaction_type()
+        if mode in (None, InteractionType.RANDOM):
+            eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()
+            action = loc + eps * scale
+        elif mode in (InteractionType.DETERMINISTIC, InteractionType.MEAN, InteractionType.MODE):
+            action = loc  # the Gaussian's mean, mode and deterministic sample
+        else:
+            raise NotImplementedError(f"interaction type {mode} of a Gaussian actor")
+        log_prob = (-((action - loc) ** 2) / (2 * scale**2) - scale.log()
+                    - _LOG_SQRT_2PI).sum(-1)
+        tensordict.set((group, "loc"), loc)
+        tensordict.set((group, "scale"), scale)
+        if self.activations:
+            tensordict.set((group, "activations"), activations)
+        tensordict.set((group, "action"), action)
+        tensordict.set((group, "action_log_prob"), log_prob)
+        return tensordict
+
+
 @dataclass
 class AgentPolicy:
     """A player: its TensorDict actor, optional value module and the network behind them."""
@@ -114,6 +164,18 @@ class AgentPolicy:
         for primer in primers:
             primer.reset_key = "_reset"
         return primers
+
+    def collection_actor(self) -> TensorDictModuleBase:
+        """The module a collector acts with: for an MLP network the actor's forward fused in
+        one :class:`GaussianCollectionActor` (same outputs and random draws, less plumbing per
+        step), else the actor itself. ``actor`` stays what a loss needs."""
+        if isinstance(self.actor, GaussianCollectionActor):
+            return self.actor
+        if isinstance(self.network, MlpPolicyNetwork):
+            return GaussianCollectionActor(self.network, self.group,
+                                           activations=(self.group, "activations")
+                                           in self.actor.out_keys)
+        return self.actor
 
     def acting_module(self) -> TensorDictModuleBase:
         """The module to roll out: the actor, then the value when present, so that the value's
@@ -160,17 +222,21 @@ class _FirstOutputs(nn.Module):
         return self.module(*inputs)[:self.count]
 
 
-def _mlp_modules(network: MlpPolicyNetwork, group: str, activations: bool, with_value: bool):
+def _mlp_modules(network: MlpPolicyNetwork, group: str, activations: bool, with_value: bool,
+                 frozen: bool):
     observation = (group, "observation")
-    kept = _keys(group, "loc", "scale", *(["activations"] if activations else []))
-    # The branch's outputs beyond ``kept`` are dropped by the module itself: a
-    # TensorDictSequential selecting them cost more than the network (64 games).
-    body = TensorDictModule(
-        _FirstOutputs(nn.Sequential(network.obs_normalizer, network.policy), len(kept)),
-        in_keys=[observation],
-        out_keys=kept,
-    )
-    actor = _gaussian_actor(group, body)
+    if frozen:
+        actor = GaussianCollectionActor(network, group, activations)
+    else:
+        kept = _keys(group, "loc", "scale", *(["activations"] if activations else []))
+        # The branch's outputs beyond ``kept`` are dropped by the module itself: a
+        # TensorDictSequential selecting them cost more than the network (64 games).
+        body = TensorDictModule(
+            _FirstOutputs(nn.Sequential(network.obs_normalizer, network.policy), len(kept)),
+            in_keys=[observation],
+            out_keys=kept,
+        )
+        actor = _gaussian_actor(group, body)
     value = None
     if with_value:
         value = ValueOperator(
@@ -181,7 +247,8 @@ def _mlp_modules(network: MlpPolicyNetwork, group: str, activations: bool, with_
     return actor, value
 
 
-def _lstm_modules(network: LstmPolicyNetwork, group: str, activations: bool, with_value: bool):
+def _lstm_modules(network: LstmPolicyNetwork, group: str, activations: bool, with_value: bool,
+                  frozen: bool):
     observation = (group, "observation")
     encoder = TensorDictModule(
         nn.Sequential(network.obs_normalizer, network.policy_encoder),
@@ -213,11 +280,14 @@ def _lstm_modules(network: LstmPolicyNetwork, group: str, activations: bool, wit
 
 
 def wrap_network(network: PolicyNetwork, game: str | None, group: str, *, name: str,
-                 activations: bool = False, with_value: bool = False) -> AgentPolicy:
+                 activations: bool = False, with_value: bool = False,
+                 frozen: bool = False) -> AgentPolicy:
     """Wrap a policy network in TensorDict modules for ``group`` of ``game``.
 
     ``game=None`` wraps it for any environment with a ``(group, "observation")`` entry (the
-    sizes are then the caller's business)."""
+    sizes are then the caller's business). ``frozen``: the policy only plays (no loss ever
+    asks its actor for a distribution), so an MLP's actor is the fused
+    :class:`GaussianCollectionActor`."""
     spec = check_group(game, group) if game is not None else None
     if spec is not None and (network.obs_dim, network.act_dim) != (spec.obs_dim, spec.act_dim):
         raise ValueError(
@@ -225,7 +295,7 @@ def wrap_network(network: PolicyNetwork, game: str | None, group: str, *, name: 
             f"but {group!r} of {game!r} needs {spec.obs_dim}/{spec.act_dim}"
         )
     build = _mlp_modules if isinstance(network, MlpPolicyNetwork) else _lstm_modules
-    actor, value = build(network, group, activations, with_value)
+    actor, value = build(network, group, activations, with_value, frozen)
     return AgentPolicy(game=game, group=group, name=name, actor=actor, network=network,
                        value=value)
 
@@ -314,4 +384,4 @@ def make_policy(game: str, name_or_path: str | os.PathLike, group: str, *,
             "checkpoint file"
         )
     return wrap_network(network.to(device), game, group, name=name, activations=activations,
-                        with_value=with_value)
+                        with_value=with_value, frozen=not trainable)

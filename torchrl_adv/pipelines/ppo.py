@@ -123,8 +123,10 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                 value_target=(group, "value_target"))
     network.to(device)
     others.requires_grad_(False)
+    # The collector acts with the learner's fused actor (the same bits and weights); the loss
+    # keeps the ProbabilisticActor, whose distribution it needs.
     policy = TensorDictSequential(others, learner.acting_module() if learner.is_recurrent
-                                  else learner.actor)
+                                  else learner.collection_actor())
     # The entropy is always computed (for the log; closed-form for the Gaussian), and enters
     # the loss only with a positive entropy_coef.
     loss, optim, total_frames = ppo.loss, ppo.optim, ppo.collector.total_frames
