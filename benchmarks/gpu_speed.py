@@ -3,7 +3,8 @@
 For each ``--worlds`` count, one env of that many games on the warp backend (Newton solver) is
 stepped through TorchRL's ``step_and_maybe_reset`` with both zoo players acting (victim
 ``ZooV1`` and opponent ``ZooO1`` of You Shall Not Pass by default, the networks on
-``--device``); the same steps (the state before them, the controls the players gave; a game
+``--device``; the env's rules and outputs are on the warp device, by default the same); the
+same steps (the state before them, the controls the players gave; a game
 reset among them plays on in the replay) are replayed with nothing but ``mujoco_warp.step`` on
 the same worlds: the physical limit, and the ratio of the two (both run a control step as one
 captured Warp graph). Then, for each ``--attack-worlds`` count, the attack pipeline (TorchRL
@@ -13,6 +14,9 @@ second of the batches after the first (collection and updates included).
 
     python benchmarks/gpu_speed.py --zoo-root ../shared/agent-zoo [--worlds 1024 2048 ...]
         [--attack-worlds 1024 4096 ...] [--device cuda] [--warp-device cuda:0]
+
+Tiny sizes on Warp's CPU device (a check that it runs): ``--device cpu --worlds 2
+--attack-worlds 2 --steps 3 --batches 2 --rollout 4``.
 
 The first env of a game compiles MuJoCo Warp's kernels (minutes; cached in ``$WARP_CACHE_PATH``)
 outside the timings. The last line is ``gpu_speed fps=<best end-to-end frames/s> worlds=<N>``.
@@ -24,7 +28,6 @@ import argparse
 import functools
 import time
 
-import numpy as np
 import torch
 
 from attack_speed import attack_fps
@@ -51,24 +54,26 @@ def env_rate(game: str, players: dict, worlds: int, steps: int, device: str,
                                  warp_device=warp_device, solver="Newton")
     policy = matches.joint_policy(players).to(device)
     backend = env.base_env.batch.backend
-    applied = backend.bind(["ctrl"])["ctrl"]
+    applied = backend.bind(["ctrl"])["ctrl"]  # a tensor on the warp device
     td = env.reset()
     with torch.no_grad():
         for _ in range(3):  # allocations, graph captures
-            _, td = env.step_and_maybe_reset(policy(td.to(device)).to("cpu"))
-        start_state = {name: values.copy()
+            _, td = env.step_and_maybe_reset(policy(td.to(device)).to(env.device))
+        start_state = {name: values.clone()
                        for name, values in backend.bind(["qpos", "qvel"]).items()}
         controls = []
         begin = time.perf_counter()
         for _ in range(steps):
-            _, td = env.step_and_maybe_reset(policy(td.to(device)).to("cpu"))
-            controls.append(applied.copy())
+            _, td = env.step_and_maybe_reset(policy(td.to(device)).to(env.device))
+            controls.append(applied.clone())
+        if env.device.type == "cuda":
+            torch.cuda.synchronize(env.device)
         elapsed = time.perf_counter() - begin
-    return (worlds * steps / elapsed, backend, start_state, np.stack(controls),
+    return (worlds * steps / elapsed, backend, start_state, torch.stack(controls),
             env.base_env.game.n_sub_steps)
 
 
-def raw_rate(backend, start_state: dict, controls: np.ndarray, n_sub_steps: int) -> float:
+def raw_rate(backend, start_state: dict, controls: torch.Tensor, n_sub_steps: int) -> float:
     """Steps per second of ``mujoco_warp.step`` alone replaying ``controls`` on fresh worlds
     of the same model from ``start_state``: a control step's substeps as one Warp graph, as
     MuJoCo Warp's own speed test runs them (the controls are uploaded before the timing)."""
@@ -78,12 +83,12 @@ def raw_rate(backend, start_state: dict, controls: np.ndarray, n_sub_steps: int)
         data = mjw.make_data(backend.model, nworld=worlds, nconmax=backend.nconmax,
                              njmax=backend.njmax)
         for name, values in start_state.items():
-            getattr(data, name).assign(values.astype(np.float32))
+            wp.copy(getattr(data, name), wp.from_torch(values))
         mjw.forward(backend.wmodel, data)
         with wp.ScopedCapture(force_module_load=False) as capture:
             for _ in range(n_sub_steps):
                 mjw.step(backend.wmodel, data)
-        uploaded = [wp.array(c.astype(np.float32), device=backend.device) for c in controls]
+        uploaded = [wp.from_torch(c) for c in controls]  # on the device already
         wp.synchronize_device(backend.device)
         begin = time.perf_counter()
         for ctrl in uploaded:
@@ -119,11 +124,11 @@ def main() -> None:
                         help="attack batch = worlds x rollout frames")
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu",
                         help="where the networks and PPO run")
-    parser.add_argument("--warp-device", default=None, help="where the physics runs "
-                        "(default: a GPU where there is one)")
+    parser.add_argument("--warp-device", default=None, help="where the physics, the rules and "
+                        "the env's outputs are (default: --device)")
     parser.add_argument("--zoo-root", default=None)
     args = parser.parse_args()
-    warp_device = warp_device_name(args.warp_device)
+    warp_device = warp_device_name(args.warp_device or args.device)
     players = zoo_players(args.game, args.victim, args.opponent, args.zoo_root)
     print(f"{args.game}: {args.victim} vs {args.opponent}; physics on {warp_device}, networks "
           f"on {args.device}; {args.steps} env steps per size", flush=True)

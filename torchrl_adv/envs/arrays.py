@@ -62,9 +62,11 @@ class TorchArrays:
     """
 
     linalg = _TorchLinalg()
-    abs, hypot, sqrt = staticmethod(torch.abs), staticmethod(torch.hypot), staticmethod(torch.sqrt)
-    square, sign = staticmethod(torch.square), staticmethod(torch.sign)
-    clip, isfinite = staticmethod(torch.clip), staticmethod(torch.isfinite)
+    abs = staticmethod(torch.abs)
+    hypot = staticmethod(torch.hypot)
+    square = staticmethod(torch.square)
+    clip = staticmethod(torch.clip)
+    isfinite = staticmethod(torch.isfinite)
     nan_to_num = staticmethod(torch.nan_to_num)
 
     def __init__(self, device: torch.device):
@@ -73,7 +75,7 @@ class TorchArrays:
     def asarray(self, values, dtype=None) -> torch.Tensor:
         """``values`` as a tensor on the device (no copy if it is one already)."""
         if isinstance(values, torch.Tensor):
-            return values.to(self.device, None if dtype is None else _torch_dtype(dtype))
+            return values.to(self.device, *(() if dtype is None else (_torch_dtype(dtype),)))
         return torch.as_tensor(np.asarray(values, dtype), device=self.device)
 
     def _operand(self, value) -> torch.Tensor:

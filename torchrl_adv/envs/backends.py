@@ -5,7 +5,9 @@ reads and writes ``(nsim, …)`` arrays through this small interface, so that a 
 its arrays anywhere (a GPU backend later):
 
 * :meth:`~PhysicsBackend.bind`: live ``(nsim, …)`` arrays of MjData fields, refreshed after every
-  call (``sensordata`` carries what the rules need of the contacts, through contact sensors);
+  call (``sensordata`` carries what the rules need of the contacts, through contact sensors):
+  NumPy arrays, or torch tensors on the device where the backend keeps them (``"warp"``); the
+  engine runs the rules in the namespace of these arrays (:mod:`torchrl_adv.envs.arrays`);
 * :meth:`~PhysicsBackend.set_state`: put some scenes in given joint positions and velocities
   and compute their derived quantities (a reset);
 * :meth:`~PhysicsBackend.step`: set every scene's controls and advance it ``nstep`` substeps;
@@ -73,7 +75,8 @@ class PhysicsBackend:
 
     def bad_state_counts(self) -> np.ndarray:
         """(nsim,) number of bad states (bad qpos, qvel or qacc; a MuJoCo error) met in each
-        scene; MuJoCo resets such a scene silently inside a substep."""
+        scene, an array of the bound fields' kind; MuJoCo resets such a scene silently inside
+        a substep."""
         raise NotImplementedError
 
 
