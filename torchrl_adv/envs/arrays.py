@@ -115,6 +115,13 @@ class TorchArrays:
         return joined if dtype is None else joined.to(_torch_dtype(dtype))
 
     @staticmethod
+    def take(x: torch.Tensor, indices: torch.Tensor, axis: int) -> torch.Tensor:
+        """``np.take`` along ``axis`` (one ``index_select``: the advanced-indexing kernel can
+        stall for milliseconds on a busy CPU)."""
+        picked = torch.index_select(x, axis, indices.reshape(-1))
+        return picked.reshape(x.shape[:axis] + indices.shape + x.shape[axis + 1:])
+
+    @staticmethod
     def permute_dims(x: torch.Tensor, axes) -> torch.Tensor:
         return x.permute(*axes)
 

@@ -178,22 +178,22 @@ class GameBatch:
     # ---- views for the rules -----------------------------------------------------------------
     def root(self):
         """(n, 2, 3) root position of each player."""
-        return self.flat[:, self._root]
+        return self.xp.take(self.flat, self._root, axis=1)
 
     def com_x(self):
         """(n, 2) x of each player's centre of mass (subtree of its torso)."""
-        return self.flat[:, self._com_x]
+        return self.xp.take(self.flat, self._com_x, axis=1)
 
     def torso_xmat(self):
         """(n, 2, 9) orientation matrix of each player's torso (row-major)."""
-        return self.flat[:, self._torso_xmat]
+        return self.xp.take(self.flat, self._torso_xmat, axis=1)
 
     def costs(self):
         """(n, 2) control cost plus contact cost of each player (terms of its entity class);
         computed once per recorded state (read only)."""
         if self._costs is None:
-            ctrl = self.flat[:, self._ctrl]
-            cfrc = self.flat[:, self._cfrc]
+            ctrl = self.xp.take(self.flat, self._ctrl, axis=1)
+            cfrc = self.xp.take(self.flat, self._cfrc, axis=1)
             self._costs = self.xp.stack([player.costs(ctrl[:, k], cfrc[:, k])
                                          for k, player in enumerate(self.game.players)], axis=1)
             if isinstance(self._costs, np.ndarray):  # (torch has no read-only tensors)
@@ -209,7 +209,7 @@ class GameBatch:
         xp = self.xp
         n, dim = len(self), self.gather.shape[1]
         columns = xp.empty((2, dim, n), np.float32)  # (player, observation entry, game)
-        xp.permute_dims(columns, (2, 0, 1))[...] = self.source[:, self.gather]
+        xp.permute_dims(columns, (2, 0, 1))[...] = xp.take(self.source, self.gather, axis=1)
         # Clipping after the cast gives the same numbers: rounding to float32 is monotonic
         # and keeps ±1 exact.
         for k, runs in enumerate(self.clipped):
