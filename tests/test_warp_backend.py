@@ -17,14 +17,14 @@ import pytest
 import test_backends
 import test_games
 import torch
-
+from omegaconf import OmegaConf
 from tensordict.nn import TensorDictModule
 from torchrl.collectors import Collector
 
 from torchrl_adv.envs import GAMES, GameBatch, make_env
 from torchrl_adv.envs.arrays import TorchArrays
-from torchrl_adv.envs.engine import Outcome
 from torchrl_adv.envs.warp_backend import WarpBackend
+from torchrl_adv.pipelines import matches
 from torchrl_adv.pipelines.ppo import collector_devices
 
 WARP = {"backend": "warp", "warp_device": "cpu", "solver": "Newton"}
@@ -126,6 +126,17 @@ def test_a_warp_env_on_another_device_than_the_learner_is_refused():
     with pytest.raises(ValueError, match=r"env steps on cuda:0 .* but device=cpu"):
         collector_devices(GpuEnv(), "cpu")
     assert collector_devices(GpuEnv(), "cuda")["env_device"] == torch.device("cuda", 0)
+
+
+def test_the_pipelines_run_the_warp_physics_where_the_networks_are():
+    """Hydra: the warp backend runs on ``device`` unless ``env.warp_device`` names one."""
+    cfg = OmegaConf.create({"device": "cuda", "env": {"backend": "warp", "nthread": None,
+                                                      "game": {"episode_limit": 500}}})
+    assert matches.env_kwargs(cfg)["warp_device"] == "cuda"
+    cfg.env.warp_device = "cpu"
+    assert matches.env_kwargs(cfg)["warp_device"] == "cpu"
+    cfg.env.backend = "batch"
+    assert "warp_device" not in matches.env_kwargs(cfg)
 
 
 def test_an_overflow_of_the_constraint_arrays_ends_the_episode_without_winner():
