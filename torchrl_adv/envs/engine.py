@@ -30,8 +30,9 @@ class Outcome(typing.NamedTuple):
     """A rule that ends the episodes of the scenes where ``mask`` holds.
 
     ``winner`` is the winning player (0 / 1, -1 for none), ``goal`` the two players' goal
-    rewards; both may be per-scene arrays (of the batch's namespace, or constants). A game lists its outcomes in precedence order: a
-    scene's episode ends with the first outcome that holds for it.
+    rewards; both may be per-scene arrays (of the batch's namespace) or constants. A game lists
+    its outcomes in precedence order: a scene's episode ends with the first outcome that holds
+    for it.
     """
 
     name: str

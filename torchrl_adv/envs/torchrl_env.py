@@ -89,8 +89,8 @@ class BansalEnv(EnvBase):
         self.ctrl_limits = tuple(p.ctrl_limit for p in self.game.players)
         self._num = n
         xp = batch.xp
-        self._ctrl_high = xp.asarray(np.concatenate(
-            [np.full(dim, float(limit)) for dim, limit in zip(self.action_dims, self.ctrl_limits)]))
+        self._ctrl_high = xp.asarray(np.concatenate([np.full(dim, float(limit)) for dim, limit
+                                                     in zip(self.action_dims, self.ctrl_limits)]))
         self._ctrl_low = -self._ctrl_high
         starts = np.cumsum((0,) + self.action_dims)
         self._action_columns = [(g, slice(int(start), int(start) + dim)) for g, start, dim
