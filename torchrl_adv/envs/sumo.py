@@ -131,8 +131,6 @@ class SumoHumans(BansalGame):
         touched = batch.state.touched
         outcomes = []
         for what, lost in (("fell", fallen), ("left the ring", outside)):  # a fall comes first
-            if not lost.any():  # (most steps: no rule of this kind can hold)
-                continue
             outcomes.append(Outcome(f"both {what}", lost.all(1), -1,
                                     (-GOAL_REWARD, -GOAL_REWARD)))
             for loser in (0, 1):

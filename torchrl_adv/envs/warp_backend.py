@@ -21,9 +21,8 @@ Where the arrays live: everywhere on the device. :meth:`WarpBackend.bind` gives 
 that are MuJoCo Warp's own arrays (``wp.to_torch``, zero-copy), and the engine runs the game
 rules, observations and rewards on them in torch (:mod:`torchrl_adv.envs.arrays`); controls
 come in as device tensors. What crosses to the host per control step is a few scalars (whether
-any world met a bad state or overflowed; whether any ended unstable; whether any Sumo player
-fell or left the ring; whether the actions are finite) and, for the worlds to reset, their done
-flags: resets draw their noise and placement on the host from each world's own
+any world met a bad state or overflowed; whether any ended unstable; whether the actions are
+finite) and, for the worlds to reset, their done flags: resets draw their noise and placement on the host from each world's own
 ``RandomState`` (the same random streams as the CPU backends) and upload the new states
 (``nq + nv`` floats per reset world, plus the ring radius in Sumo). The backend's own device
 work (writing states and controls, the bad-state test) is torch on MuJoCo Warp's arrays; the
