@@ -311,6 +311,8 @@ def test_a_run_killed_after_its_last_batch_trains_no_more(attack_folder, zoo_roo
     ("defend", "ppo.eval.final_episodes=-1",
      "ppo.eval.final_episodes must be an integer >= 0, got -1"),
     ("attack", "env.num_workers=0", "env.num_workers must be an integer >= 1, got 0"),
+    ("attack", "env.backend=warp env.num_workers=2",
+     "env.backend=warp steps all its worlds in one process: set env.num_workers=1"),
     ("defend", "defence.adversary_probability=2",
      "defence.adversary_probability must be a number in [0, 1], got 2"),
     ("defend", "defence.mode=triple", "defence.mode must be one of single, dual"),
@@ -322,7 +324,7 @@ def test_settings_out_of_range_are_refused_before_any_work(pipeline, override, m
                                                            tmp_path, zoo_root):
     folder = tmp_path / "run"
     with pytest.raises(RunError, match=re.escape(message)):
-        hydra_run([*SMALL[pipeline], override], folder, zoo_root)
+        hydra_run([*SMALL[pipeline], *override.split()], folder, zoo_root)
     assert list(folder.iterdir()) == []
 
 
@@ -351,7 +353,7 @@ def test_cuda_without_a_gpu_is_explained_in_every_pipeline(pipeline, tmp_path, z
 def test_every_player_is_resolved_before_any_episode(pipeline, override, tmp_path, zoo_root):
     folder = tmp_path / "run"
     with pytest.raises(RunError, match="ZooO9.*valid names|no policy checkpoint at nowhere"):
-        hydra_run([*SMALL[pipeline], override], folder, zoo_root)
+        hydra_run([*SMALL[pipeline], *override.split()], folder, zoo_root)
     assert list(folder.iterdir()) == []
 
 

@@ -104,6 +104,10 @@ def check_settings(cfg, pipeline: str) -> None:
     if cfg.get("resume") is True and cfg.get("overwrite") is True:
         problems.append("resume=true and overwrite=true contradict each other: resume continues "
                         "the run in the folder, overwrite deletes it and starts over")
+    if (OmegaConf.select(cfg, "env.backend") == "warp"
+            and (OmegaConf.select(cfg, "env.num_workers") or 1) > 1):
+        problems.append("env.backend=warp steps all its worlds in one process: set "
+                        "env.num_workers=1 and give the worlds to env.num_envs")
     if problems:
         raise RunError("Invalid settings:\n  " + "\n  ".join(problems))
     check_device(str(cfg.get("device", "cpu")))
@@ -160,8 +164,9 @@ MAY_CHANGE_ON_RESUME = (
     "resume", "resume_dir", "overwrite",              # how this start treats the folder
     "progress", "wandb",                              # display and logging
     "device",                                         # where the networks run
-    "env.backend", "env.nthread",                     # how the physics is stepped (the
-                                                      # backends agree to the last bit)
+    "env.backend", "env.nthread",                     # how the physics is stepped (loop
+                                                      # and batch agree to the last bit,
+                                                      # warp to float32)
     "zoo.root", "zoo.cache_dir", "zoo.library",       # where players are read from: players
                                                       # are compared by name or file sha256
     "ppo.collector.total_frames",                     # train longer (or stop sooner)
