@@ -1,5 +1,6 @@
-"""The fused Gaussian actor that collectors act with gives exactly the ProbabilisticActor's
-outputs and random draws, and always the learner's current weights."""
+"""The fused actors that collectors act with (MLP learners, frozen MLP and LSTM players) give
+exactly the outputs and random draws of the actors made of TorchRL modules, and always the
+learner's current weights."""
 
 from __future__ import annotations
 
@@ -8,9 +9,15 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import set_recurrent_mode
 
 from torchrl_adv.envs import roles
-from torchrl_adv.modules.policies import GaussianCollectionActor, load_zoo_network, wrap_network
+from torchrl_adv.modules.policies import (
+    GaussianCollectionActor,
+    LstmCollectionActor,
+    load_zoo_network,
+    wrap_network,
+)
 from torchrl_adv.pipelines import attack, matches
 
 GAME = "you_shall_not_pass"
@@ -45,6 +52,36 @@ def test_fused_actor_matches_the_probabilistic_actor_bit_for_bit(zoo, batch, act
         assert torch.equal(actual_next, expected_next)  # the same draws were taken
 
 
+@pytest.mark.parametrize("activations", [False, True])
+@pytest.mark.parametrize("batch", [(16,), (3, 2), ()])
+def test_fused_lstm_actor_matches_the_torchrl_modules_over_steps_with_resets(zoo, batch,
+                                                                           activations):
+    game, name = "kick_and_defend", "ZooV1"
+    group, _ = roles(game)
+    network = load_zoo_network(game, name, group, root=zoo["root"])
+    modules = wrap_network(network, game, group, name=name, activations=activations)
+    fused = wrap_network(network, game, group, name=name, activations=activations, frozen=True)
+    assert isinstance(fused.actor, LstmCollectionActor) and fused.is_recurrent
+    generator = torch.Generator().manual_seed(0)
+    td = TensorDict({"is_init": torch.ones(*batch, 1, dtype=torch.bool)}, batch)
+    for step in range(6):  # the state carried from step to step, some games restarting
+        td[group, "observation"] = torch.randn(*batch, network.obs_dim, generator=generator)
+        expected, expected_next = _act(modules.actor, td, step, ExplorationType.RANDOM)
+        actual, actual_next = _act(fused.actor, td, step, ExplorationType.RANDOM)
+        assert set(actual.keys(True, True)) == set(expected.keys(True, True))
+        for key in expected.keys(True, True):
+            assert torch.equal(actual[key], expected[key]), (step, key)
+        assert torch.equal(actual_next, expected_next)
+        td = TensorDict({"is_init": torch.rand(*batch, 1, generator=generator) < 0.3,
+                         group: expected["next", group].to_dict()}, batch)
+    sequence = TensorDict({(group, "observation"): torch.randn(4, 5, network.obs_dim),
+                           "is_init": torch.rand(4, 5, 1) < 0.3}, [4, 5])
+    with torch.no_grad(), set_recurrent_mode(True):  # whole sequences: TorchRL's modules
+        whole = fused.actor(sequence.clone())
+        expected = modules.actor(sequence.clone())
+    assert torch.equal(whole[group, "loc"], expected[group, "loc"])
+
+
 def test_collection_actor_acts_with_the_learners_current_weights():
     _, adversary_group = roles(GAME)
     adversary = attack.make_adversary(GAME, adversary_group)
@@ -61,18 +98,20 @@ def test_collection_actor_acts_with_the_learners_current_weights():
         assert torch.equal(actual[adversary_group, key], expected[adversary_group, key]), key
 
 
-def test_collected_batch_is_bit_identical_with_fused_actors(zoo):
+@pytest.mark.parametrize("game,fused_class", [(GAME, GaussianCollectionActor),
+                                              ("kick_and_defend", LstmCollectionActor)])
+def test_collected_batch_is_bit_identical_with_fused_actors(zoo, game, fused_class):
     """Both players acting through TorchRL's collector for 40 steps of 6 games (episodes end
-    and reset in the batch): the fused actors give the same batch as the ProbabilisticActors."""
-    victim_group, adversary_group = roles(GAME)
-    victim = matches.resolve_player(GAME, "ZooV1", victim_group, zoo=zoo)
+    and reset in the batch): the fused actors give the same batch as the TorchRL modules."""
+    victim_group, adversary_group = roles(game)
+    victim = matches.resolve_player(game, "ZooV1", victim_group, zoo=zoo)
     network = victim.policy.network
-    loss_ready_victim = wrap_network(network, GAME, victim_group, name="ZooV1")
+    modules_victim = wrap_network(network, game, victim_group, name="ZooV1")
     torch.manual_seed(0)
-    adversary = attack.make_adversary(GAME, adversary_group)
+    adversary = attack.make_adversary(game, adversary_group)
 
     def collect(policy):
-        env = matches.make_match_env(GAME, {victim_group: victim}, num_envs=6,
+        env = matches.make_match_env(game, {victim_group: victim}, num_envs=6,
                                      reward_group=adversary_group, seed=0,
                                      episode_limit=25)
         collector = matches.match_collector(env, policy, steps_per_batch=40)
@@ -81,9 +120,9 @@ def test_collected_batch_is_bit_identical_with_fused_actors(zoo):
         collector.shutdown()
         return batch
 
-    expected = collect(TensorDictSequential(loss_ready_victim.actor, adversary.actor))
+    expected = collect(TensorDictSequential(modules_victim.actor, adversary.actor))
     actual = collect(TensorDictSequential(victim.policy.actor, adversary.collection_actor()))
-    assert isinstance(victim.policy.actor, GaussianCollectionActor)
+    assert isinstance(victim.policy.actor, fused_class)
     assert expected["next", "done"].any()
     assert set(actual.keys(True, True)) == set(expected.keys(True, True))
     for key in expected.keys(True, True):

@@ -51,7 +51,13 @@ from tensordict.nn import (
 from tensordict.nn.probabilistic import interaction_type
 from torch import nn
 from torchrl.envs.transforms import TensorDictPrimer
-from torchrl.modules import IndependentNormal, LSTMModule, ProbabilisticActor, ValueOperator
+from torchrl.modules import (
+    IndependentNormal,
+    LSTMModule,
+    ProbabilisticActor,
+    ValueOperator,
+    recurrent_mode,
+)
 
 from torchrl_adv.modules.checkpoints import load_policy_checkpoint
 from torchrl_adv.modules.networks import (
@@ -93,16 +99,31 @@ class ZeroAction(nn.Module):
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
 
+def _act_gaussian(loc: torch.Tensor, scale: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The action and its log-probability that :class:`~torchrl.modules.ProbabilisticActor`
+    gives for ``IndependentNormal(loc, scale)``, with the same bits: ``loc + eps * scale``, with
+    ``eps`` drawn as ``Normal.rsample`` draws it (one ``normal_`` of the loc's shape from the
+    global generator), or the loc under a deterministic interaction type; the log-probability
+    is ``Independent(Normal).log_prob``'s expression summed over the action."""
+    mode = interaction_type()
+    if mode in (None, InteractionType.RANDOM):
+        eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()
+        action = loc + eps * scale
+    elif mode in (InteractionType.DETERMINISTIC, InteractionType.MEAN, InteractionType.MODE):
+        action = loc  # the Gaussian's mean, mode and deterministic sample
+    else:
+        raise NotImplementedError(f"interaction type {mode} of a Gaussian actor")
+    log_prob = (-((action - loc) ** 2) / (2 * scale**2) - scale.log() - _LOG_SQRT_2PI).sum(-1)
+    return action, log_prob
+
+
 class GaussianCollectionActor(TensorDictModuleBase):
     """An MLP network's Gaussian actor in one module, for collectors (no loss can use it).
 
     It reads and writes the keys of the :class:`~torchrl.modules.ProbabilisticActor` that
-    :func:`wrap_network` builds on the same network, with the same bits: the loc and scale of
-    the network, the sample ``loc + eps * scale`` with ``eps`` drawn as ``Normal.rsample`` draws
-    it (one ``normal_`` of the loc's shape from the global generator) or the loc under a
-    deterministic interaction type, and ``Independent(Normal).log_prob``'s expression summed
-    over the action. It holds the network's modules themselves, so it always acts with the
-    learner's current weights."""
+    :func:`wrap_network` builds on the same network, with the same bits and random draws
+    (:func:`_act_gaussian`). It holds the network's modules themselves, so it always acts
+    with the learner's current weights."""
 
     def __init__(self, network: MlpPolicyNetwork, group: str, activations: bool = False):
         super().__init__()
@@ -116,20 +137,63 @@ class GaussianCollectionActor(TensorDictModuleBase):
         group = self.group
         loc, scale, activations = self.policy(
             self.obs_normalizer(tensordict.get((group, "observation"))))
-        mode = interaction_type()
-        if mode in (None, InteractionType.RANDOM):
-            eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()
-            action = loc + eps * scale
-        elif mode in (InteractionType.DETERMINISTIC, InteractionType.MEAN, InteractionType.MODE):
-            action = loc  # the Gaussian's mean, mode and deterministic sample
-        else:
-            raise NotImplementedError(f"interaction type {mode} of a Gaussian actor")
-        log_prob = (-((action - loc) ** 2) / (2 * scale**2) - scale.log()
-                    - _LOG_SQRT_2PI).sum(-1)
+        action, log_prob = _act_gaussian(loc, scale)
         tensordict.set((group, "loc"), loc)
         tensordict.set((group, "scale"), scale)
         if self.activations:
             tensordict.set((group, "activations"), activations)
+        tensordict.set((group, "action"), action)
+        tensordict.set((group, "action_log_prob"), log_prob)
+        return tensordict
+
+
+class LstmCollectionActor(TensorDictModuleBase):
+    """A frozen LSTM network's Gaussian actor in one module for single steps (collectors).
+
+    One step reads and writes what the actor of TorchRL modules (encoder,
+    :class:`~torchrl.modules.LSTMModule`, head, ProbabilisticActor) does, with the same bits:
+    the state is zeroed where ``"is_init"`` is set (zeros when absent), the ``nn.LSTM`` runs on
+    the same ``[N, 1, ·]`` input and ``[1, N, ·]`` state, the action as :func:`_act_gaussian`.
+    In recurrent mode (whole sequences) it hands over to that TorchRL actor,
+    ``sequence_actor``."""
+
+    def __init__(self, network: LstmPolicyNetwork, sequence_actor: TensorDictModuleBase,
+                 group: str, activations: bool = False):
+        super().__init__()
+        self.obs_normalizer, self.encoder = network.obs_normalizer, network.policy_encoder
+        self.lstm, self.head = network.policy_lstm, network.policy_head
+        self.sequence_actor = sequence_actor
+        self.group, self.activations = group, activations
+        self.state_keys = _keys(group, "policy_h", "policy_c")
+        self.in_keys = sequence_actor.in_keys
+        self.out_keys = sequence_actor.out_keys
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if recurrent_mode():  # our LSTMModules are single-step unless switched
+            return self.sequence_actor(tensordict)
+        group, shape = self.group, tensordict.shape
+        features = self.encoder(self.obs_normalizer(tensordict.get((group, "observation"))))
+        steps = features.reshape(-1, 1, features.shape[-1])
+        states = [tensordict.get(key, None) for key in self.state_keys]
+        if states[0] is None:
+            states = [steps.new_zeros((1, steps.shape[0], self.lstm.hidden_size))] * 2
+        else:
+            is_init = tensordict.get("is_init").reshape(-1, 1, 1)
+            states = [state.reshape(-1, 1, state.shape[-1]) for state in states]
+            states = [torch.where(is_init, torch.zeros_like(state), state).transpose(0, 1)
+                      .contiguous() for state in states]
+        output, (hidden, cell) = self.lstm(steps, tuple(states))
+        lstm_h = output.reshape(*shape, output.shape[-1])
+        loc, scale = self.head(lstm_h)
+        action, log_prob = _act_gaussian(loc, scale)
+        tensordict.set((group, "loc"), loc)
+        tensordict.set((group, "scale"), scale)
+        for key, state in zip(self.state_keys, (hidden, cell)):
+            tensordict.set(("next", *key),
+                           state.transpose(0, 1).reshape(*shape, 1, -1).contiguous())
+        if self.activations:
+            tensordict.set((group, "activations"), features)
+            tensordict.set((group, "lstm_h"), lstm_h)
         tensordict.set((group, "action"), action)
         tensordict.set((group, "action_log_prob"), log_prob)
         return tensordict
@@ -262,6 +326,8 @@ def _lstm_modules(network: LstmPolicyNetwork, group: str, activations: bool, wit
         kept += _keys(group, "activations", "lstm_h")
     actor = _gaussian_actor(group, TensorDictSequential(encoder, lstm, head,
                                                         selected_out_keys=kept))
+    if frozen:
+        actor = LstmCollectionActor(network, actor, group, activations)
     value = None
     if with_value:
         value_encoder = TensorDictModule(
