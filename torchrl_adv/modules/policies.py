@@ -6,9 +6,10 @@ trained and released agents are interchangeable. ``g`` below is the group the po
 
 Actor (``AgentPolicy.actor``, a :class:`torchrl.modules.ProbabilisticActor`; Gaussian with
 ``scale = exp(logstd)``; samples by default, the mean under
-``set_exploration_type(ExplorationType.DETERMINISTIC)``; a frozen MLP policy's actor is a
-:class:`GaussianCollectionActor`, the same keys and bits in one module without the
-distribution a loss needs):
+``set_exploration_type(ExplorationType.DETERMINISTIC)``; a frozen policy's actor is a
+:class:`GaussianCollectionActor` (MLP) or :class:`LstmCollectionActor`: the same keys, bits
+and random draws in one module, without the distribution a loss needs; collectors of a
+trainable MLP act with :meth:`AgentPolicy.collection_actor`):
 
 * reads ``(g, "observation")`` ``[..., obs_dim]``;
 * writes ``(g, "action")``, ``(g, "loc")``, ``(g, "scale")`` ``[..., act_dim]`` and
