@@ -118,7 +118,7 @@ hydra:
     task:
     - +experiment=attack_ysnp
     - +sweep=seeds
-    - attack.shaping=victim_value
+    - attack.shaping=null
     - ppo.collector.total_frames=5000000
     - ppo.eval.final_episodes=0
     - progress=false
@@ -126,7 +126,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=victim_value
+    override_dirname: attack.shaping=null
     id: ???
     num: ???
     config_name: config
@@ -235,7 +235,7 @@ ppo:
     episodes: 200
     final_episodes: 0
 attack:
-  shaping: victim_value
+  shaping: null
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000
