@@ -1,14 +1,14 @@
 env:
+  num_envs: 32
+  num_workers: 2
   backend: batch
   nthread: null
+  game:
+    episode_limit: 500
   name: you_shall_not_pass
   victim_group: runner
   victim: ZooV1
   opponent: ZooO1
-  num_envs: 32
-  num_workers: 2
-  game:
-    episode_limit: 500
 pipeline: attack
 seed: 0
 device: cpu
@@ -23,26 +23,32 @@ wandb:
   mode: offline
   project: torchrl-adv
   entity: null
+ppo:
+  collector:
+    total_frames: 5000000
+    frames_per_batch: 16384
+  loss:
+    gamma: 0.99
+    gae_lambda: 0.95
+    clip_epsilon: 0.2
+    clip_value: true
+    entropy_coef: 0.0
+    value_coef: 0.5
+  optim:
+    lr: 0.0003
+    anneal_lr: false
+    minibatches: 4
+    epochs: 4
+    max_grad_norm: 0.5
+  model:
+    hidden_sizes:
+    - 64
+    - 64
+  eval:
+    every: 1000000
+    episodes: 200
+    final_episodes: 0
 attack:
-  total_frames: 2000000
-  batch_size: 16384
-  minibatches: 4
-  epochs: 4
-  lr: 0.0003
-  anneal_lr: false
-  gamma: 0.99
-  gae_lambda: 0.95
-  clip_epsilon: 0.2
-  clip_value: true
-  max_grad_norm: 0.5
-  entropy_coef: 0.0
-  value_coef: 0.5
-  hidden_sizes:
-  - 64
-  - 64
-  eval_every: 1000000
-  eval_episodes: 200
-  final_episodes: 0
   shaping: null
   shaping_coef: 1.0
   shaping_value: normalized

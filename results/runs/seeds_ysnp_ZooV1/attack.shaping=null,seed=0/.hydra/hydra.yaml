@@ -120,8 +120,8 @@ hydra:
     - +experiment=attack_ysnp
     - +sweep=seeds
     - attack.shaping=null
-    - attack.total_frames=2000000
-    - attack.final_episodes=0
+    - ppo.collector.total_frames=5000000
+    - ppo.eval.final_episodes=0
     - progress=False
     - zoo.root=/work/shared/agent-zoo
   job:
@@ -146,10 +146,10 @@ hydra:
         - device
         - env.backend
         - env.nthread
-        - attack.total_frames
-        - attack.eval_every
-        - attack.eval_episodes
-        - attack.final_episodes
+        - ppo.collector.total_frames
+        - ppo.eval.every
+        - ppo.eval.episodes
+        - ppo.eval.final_episodes
         - zoo.root
         - zoo.cache_dir
         - zoo.library
@@ -172,7 +172,8 @@ hydra:
     choices:
       sweep: seeds
       experiment: attack_ysnp
-      attack: paper
+      attack: default
+      ppo: default
       env: ysnp
       hydra/env: default
       hydra/callbacks: merge_attacks

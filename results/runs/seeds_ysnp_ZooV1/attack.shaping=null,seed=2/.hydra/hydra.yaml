@@ -120,7 +120,7 @@ hydra:
     - +experiment=attack_ysnp
     - +sweep=seeds
     - attack.shaping=null
-    - ppo.collector.total_frames=2000000
+    - ppo.collector.total_frames=5000000
     - ppo.eval.final_episodes=0
     - progress=False
     - zoo.root=/work/shared/agent-zoo
@@ -128,8 +128,8 @@ hydra:
     name: run
     chdir: false
     override_dirname: attack.shaping=null,seed=2
-    id: '4'
-    num: 4
+    id: '2'
+    num: 2
     config_name: config
     env_set: {}
     env_copy: []

@@ -2,7 +2,7 @@
 - +experiment=attack_ysnp
 - +sweep=seeds
 - attack.shaping=null
-- ppo.collector.total_frames=2000000
+- ppo.collector.total_frames=5000000
 - ppo.eval.final_episodes=0
 - progress=False
 - zoo.root=/work/shared/agent-zoo
