@@ -118,15 +118,14 @@ hydra:
     task:
     - +experiment=attack_ysnp
     - +sweep=seeds
-    - attack.shaping=null
-    - ppo.collector.total_frames=5000000
-    - ppo.eval.final_episodes=0
+    - attack.shaping=victim_value
+    - ppo.collector.total_frames=20000000
     - progress=false
     - zoo.root=/work/shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=null
+    override_dirname: attack.shaping=victim_value
     id: ???
     num: ???
     config_name: config
@@ -211,7 +210,7 @@ wandb:
   entity: null
 ppo:
   collector:
-    total_frames: 5000000
+    total_frames: 20000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
@@ -233,9 +232,9 @@ ppo:
   eval:
     every: 1000000
     episodes: 200
-    final_episodes: 0
+    final_episodes: 1000
 attack:
-  shaping: null
+  shaping: victim_value
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000
