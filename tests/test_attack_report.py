@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import pandas as pd
@@ -45,3 +46,19 @@ def test_seeds_of_each_attack_are_merged_at_the_milestones(tmp_path):
     summary = pd.read_csv(out / "attack_summary_by_victim.csv").set_index("attack")
     assert summary.loc["plain", "count"] == 2 and summary.loc["plain", "mean"] == pytest.approx(0.45)
     assert (out / "win_rate_over_time.png").stat().st_size > 0
+
+
+def test_final_scores_get_their_own_column_and_the_mean_curve_stops_at_the_shortest_seed(tmp_path):
+    write_run(tmp_path / "b0", 0, "victim_value", [(1_015_808, 0.2), (2_015_232, 0.4)])
+    write_run(tmp_path / "b1", 1, "victim_value", [(1_015_808, 0.4)])
+    (tmp_path / "b0" / "result.json").write_text(json.dumps(
+        {"final_score": {"episodes": 1000, "opponent_win_rate": 0.739}}))
+    out = attack_report.merge(tmp_path)
+
+    header, _, row = (out / "attack_milestones.md").read_text().splitlines()
+    assert header.endswith("| final (N = 1000) |")
+    assert row.endswith("| **0.739** (0.739) |")
+    _, curves = attack_report.load_runs(tmp_path)
+    mean = attack_report.seed_mean_curve(curves)
+    assert mean.index.tolist() == [1_015_808]                 # seed 1 has not reached 2M
+    assert mean.loc[1_015_808].tolist() == pytest.approx([0.3, 0.2, 0.4])

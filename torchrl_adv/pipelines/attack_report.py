@@ -12,9 +12,10 @@ one victim are compared seed set against seed set. Writes
   rate (or of the last evaluation, where no run has a final score);
 * ``attack_milestones.csv`` and ``attack_milestones.md``: each run's evaluation win rate at 1 /
   2 / 5 / 10 / 20M frames (the first evaluation at or after the milestone), and per attack the
-  mean, std and number of seeds there;
+  mean, std and number of seeds there, and of the final scores;
 * ``win_rate_over_time.png``: the evaluation win rate against frames, the mean over seeds with
-  its min-max band, one line per attack, one panel per victim.
+  its min-max band (as far as every seed has got) and each seed thin, one colour per attack,
+  one panel per victim.
 """
 
 from __future__ import annotations
@@ -90,27 +91,51 @@ def milestones(curves: pd.DataFrame, at=MILESTONES) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=[*TARGET, "seed", *(f"{f // 1_000_000}M" for f in at)])
 
 
-def milestone_table(per_run: pd.DataFrame) -> str:
+def spread_cell(values: pd.Series) -> str:
+    """``**mean** ± std (each seed)`` of one attack's values at one milestone, '' for none."""
+    values = values.dropna()
+    if not len(values):
+        return ""
+    seeds = " ".join(f"{v:.3f}" for v in values)
+    spread = f" ± {values.std(ddof=1):.3f}" if len(values) > 1 else ""
+    return f"**{values.mean():.3f}**{spread} ({seeds})"
+
+
+def milestone_table(per_run: pd.DataFrame, runs: pd.DataFrame | None = None) -> str:
     """A markdown table: per attack, each seed's win rate and the mean ± std at each milestone
-    that at least one seed reached."""
+    that at least one seed reached, and the final scores where ``runs`` holds any."""
     columns = [c for c in per_run.columns[len(TARGET) + 1:] if per_run[c].notna().any()]
-    lines = ["| game | victim | attack | seeds | " + " | ".join(columns) + " |",
-             "|---" * (4 + len(columns)) + "|"]
+    finals = None
+    if runs is not None and "final_win_rate" in runs and runs["final_win_rate"].notna().any():
+        finals = runs.dropna(subset=["final_win_rate"]).sort_values("seed")
+        episodes = sorted(finals["final_episodes"].astype(int).unique())
+        final_header = f"final (N = {episodes[0]})" if len(episodes) == 1 else "final"
+    lines = ["| game | victim | attack | seeds | " + " | ".join(columns)
+             + (f" | {final_header}" if finals is not None else "") + " |",
+             "|---" * (4 + len(columns) + (finals is not None)) + "|"]
     for (game, victim, attack), group in per_run.groupby(TARGET):
-        cells = []
-        for column in columns:
-            values = group[column].dropna()
-            seeds = " ".join(f"{v:.3f}" for v in values)
-            spread = f" ± {values.std(ddof=1):.3f}" if len(values) > 1 else ""
-            cells.append(f"**{values.mean():.3f}**{spread} ({seeds})" if len(values) else "")
+        cells = [spread_cell(group.sort_values("seed")[column]) for column in columns]
+        if finals is not None:
+            mine = finals[(finals["game"] == game) & (finals["victim"] == victim)
+                          & (finals["attack"] == attack)]
+            cells.append(spread_cell(mine["final_win_rate"]))
         lines.append(f"| {game} | {victim} | {attack} | {group['seed'].nunique()} | "
                      + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
+def seed_mean_curve(curves: pd.DataFrame) -> pd.DataFrame:
+    """Mean, min and max of one attack's evaluation win rate over its seeds, at the frames that
+    every seed has evaluated (a run still in progress ends the mean where it stands)."""
+    seeds = curves["seed"].nunique()
+    by_frames = curves.groupby("frames")["eval_win_rate"]
+    stats = by_frames.agg(["mean", "min", "max"])
+    return stats[by_frames.count() == seeds]
+
+
 def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike) -> None:
-    """Mean evaluation win rate over seeds against frames, with the min-max band; one line per
-    attack, one panel per victim."""
+    """Mean evaluation win rate over seeds against frames (where every seed has got to), with
+    the min-max band and each seed as a thin line; one colour per attack, one panel per victim."""
     targets = curves.groupby(["game", "victim"]).size().index.tolist()
     fig, axes = plt.subplots(1, max(1, len(targets)), figsize=(3.6 * max(1, len(targets)), 3.2),
                              squeeze=False, sharey=True)
@@ -119,11 +144,14 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike) -> No
     for ax, (game, victim) in zip(axes[0], targets):
         target = curves[(curves["game"] == game) & (curves["victim"] == victim)]
         for attack, sel in target.groupby("attack"):
-            stats = sel.groupby("frames")["eval_win_rate"].agg(["mean", "min", "max"])
+            stats = seed_mean_curve(sel)
             ax.plot(stats.index / 1e6, stats["mean"], color=colours[attack],
                     label=f"{attack} (mean of {sel['seed'].nunique()} seeds)")
             ax.fill_between(stats.index / 1e6, stats["min"], stats["max"],
                             color=colours[attack], alpha=0.2)
+            for _, seed_curve in sel.groupby("seed"):
+                ax.plot(seed_curve["frames"] / 1e6, seed_curve["eval_win_rate"],
+                        color=colours[attack], alpha=0.4, linewidth=0.7)
         ax.set_title(f"{game} {victim}", fontsize=9)
         ax.set_xlabel("million steps")
         ax.set_ylim(-0.02, 1.02)
@@ -148,7 +176,8 @@ def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = N
     if len(curves):
         per_run = milestones(curves)
         per_run.to_csv(out / "attack_milestones.csv", index=False)
-        (out / "attack_milestones.md").write_text(milestone_table(per_run), encoding="utf-8")
+        (out / "attack_milestones.md").write_text(milestone_table(per_run, runs),
+                                                  encoding="utf-8")
         plot_win_rate_over_time(curves, out / "win_rate_over_time.png")
     return out
 
