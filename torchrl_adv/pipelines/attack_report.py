@@ -103,22 +103,19 @@ def spread_cell(values: pd.Series) -> str:
 
 def milestone_table(per_run: pd.DataFrame, runs: pd.DataFrame | None = None) -> str:
     """A markdown table: per attack, each seed's win rate and the mean ± std at each milestone
-    that at least one seed reached, and the final scores where ``runs`` holds any."""
+    that at least one seed reached, and at the final scores where ``runs`` holds any."""
+    if runs is not None and "final_win_rate" in runs:
+        finals = runs.dropna(subset=["final_win_rate"])
+        episodes = finals["final_episodes"].astype(int).unique()
+        final = f"final (N = {episodes[0]})" if len(episodes) == 1 else "final"
+        per_run = per_run.merge(finals[[*TARGET, "seed", "final_win_rate"]]
+                                .rename(columns={"final_win_rate": final}),
+                                on=[*TARGET, "seed"], how="left")
     columns = [c for c in per_run.columns[len(TARGET) + 1:] if per_run[c].notna().any()]
-    finals = None
-    if runs is not None and "final_win_rate" in runs and runs["final_win_rate"].notna().any():
-        finals = runs.dropna(subset=["final_win_rate"]).sort_values("seed")
-        episodes = sorted(finals["final_episodes"].astype(int).unique())
-        final_header = f"final (N = {episodes[0]})" if len(episodes) == 1 else "final"
-    lines = ["| game | victim | attack | seeds | " + " | ".join(columns)
-             + (f" | {final_header}" if finals is not None else "") + " |",
-             "|---" * (4 + len(columns) + (finals is not None)) + "|"]
+    lines = ["| game | victim | attack | seeds | " + " | ".join(columns) + " |",
+             "|---" * (4 + len(columns)) + "|"]
     for (game, victim, attack), group in per_run.groupby(TARGET):
-        cells = [spread_cell(group.sort_values("seed")[column]) for column in columns]
-        if finals is not None:
-            mine = finals[(finals["game"] == game) & (finals["victim"] == victim)
-                          & (finals["attack"] == attack)]
-            cells.append(spread_cell(mine["final_win_rate"]))
+        cells = [spread_cell(group[column]) for column in columns]
         lines.append(f"| {game} | {victim} | {attack} | {group['seed'].nunique()} | "
                      + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
