@@ -25,7 +25,7 @@ wandb:
   entity: null
 ppo:
   collector:
-    total_frames: 5000000
+    total_frames: 20000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
@@ -47,7 +47,7 @@ ppo:
   eval:
     every: 1000000
     episodes: 200
-    final_episodes: 0
+    final_episodes: 1000
 attack:
   shaping: victim_value
   shaping_coef: 1.0

@@ -120,8 +120,7 @@ hydra:
     - +experiment=attack_ysnp
     - +sweep=seeds
     - attack.shaping=victim_value
-    - ppo.collector.total_frames=5000000
-    - ppo.eval.final_episodes=0
+    - ppo.collector.total_frames=20000000
     - progress=False
     - zoo.root=/work/shared/agent-zoo
   job:
