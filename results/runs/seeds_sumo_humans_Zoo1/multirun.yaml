@@ -119,7 +119,7 @@ hydra:
     task:
     - +experiment=attack_sumo_humans
     - +sweep=seeds
-    - attack.shaping=victim_value
+    - attack.shaping=dense_anneal
     - env.num_envs=128
     - ppo.collector.total_frames=20000000
     - progress=false
@@ -127,7 +127,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=victim_value,env.num_envs=128
+    override_dirname: attack.shaping=dense_anneal,env.num_envs=128
     id: ???
     num: ???
     config_name: config
@@ -237,7 +237,7 @@ ppo:
     episodes: 200
     final_episodes: 1000
 attack:
-  shaping: victim_value
+  shaping: dense_anneal
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000
