@@ -62,3 +62,17 @@ def test_final_scores_get_their_own_column_and_the_mean_curve_stops_at_the_short
     mean = attack_report.seed_mean_curve(curves)
     assert mean.index.tolist() == [1_015_808]                 # seed 1 has not reached 2M
     assert mean.loc[1_015_808].tolist() == pytest.approx([0.3, 0.2, 0.4])
+
+
+def test_the_final_column_says_when_the_final_scores_were_taken(tmp_path):
+    for seed, frames in ((0, 20_004_864), (1, 19_988_480)):
+        write_run(tmp_path / f"b{seed}", seed, "victim_value", [(1_015_808, 0.2)])
+        (tmp_path / f"b{seed}" / "result.json").write_text(json.dumps(
+            {"frames": frames, "final_score": {"episodes": 1000, "opponent_win_rate": 0.7}}))
+    header = (attack_report.merge(tmp_path) / "attack_milestones.md").read_text().splitlines()[0]
+    assert header.endswith("| final (N = 1000, at 20M) |")
+
+    (tmp_path / "b1" / "result.json").write_text(json.dumps(
+        {"frames": 5_013_504, "final_score": {"episodes": 200, "opponent_win_rate": 0.2}}))
+    header = (attack_report.merge(tmp_path) / "attack_milestones.md").read_text().splitlines()[0]
+    assert header.endswith("| final |")                       # neither N nor frames shared

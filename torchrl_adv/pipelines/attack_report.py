@@ -7,7 +7,7 @@ A run's *attack* is its reward shaping (``plain``, ``victim_value``, ...), so th
 one victim are compared seed set against seed set. Writes
 
 * ``attack_summary.csv``: one row per run (game, victim, attack, seed, frames, final and last
-  evaluated win rates);
+  evaluated win rates, the episodes and frames of the final score);
 * ``attack_summary_by_victim.csv``: mean, std, min, max and count over seeds of the final win
   rate (or of the last evaluation, where no run has a final score);
 * ``attack_milestones.csv`` and ``attack_milestones.md``: each run's evaluation win rate at 1 /
@@ -67,6 +67,7 @@ def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFra
                 final = json.loads(result.read_text()).get("final_score", {})
                 run["final_win_rate"] = final.get("opponent_win_rate", np.nan)
                 run["final_episodes"] = final.get("episodes", 0)
+                run["final_frames"] = json.loads(result.read_text()).get("frames", np.nan)
             runs.append(run)
     if not runs:
         raise FileNotFoundError(f"no attack runs under {', '.join(map(str, directories))}")
@@ -101,13 +102,25 @@ def spread_cell(values: pd.Series) -> str:
     return f"**{values.mean():.3f}**{spread} ({seeds})"
 
 
+def final_column_name(finals: pd.DataFrame) -> str:
+    """``final (N = 1000, at 20M)``: the episodes and the frames (in millions) of the final
+    scores, each part left out where the runs differ in it or did not record it."""
+    parts = []
+    episodes = finals["final_episodes"].astype(int).unique()
+    if len(episodes) == 1:
+        parts.append(f"N = {episodes[0]}")
+    millions = finals.get("final_frames", pd.Series(dtype=float)).dropna().div(1e6).round()
+    if len(millions) == len(finals) and millions.nunique() == 1:
+        parts.append(f"at {int(millions.iloc[0])}M")
+    return f"final ({', '.join(parts)})" if parts else "final"
+
+
 def milestone_table(per_run: pd.DataFrame, runs: pd.DataFrame | None = None) -> str:
     """A markdown table: per attack, each seed's win rate and the mean ± std at each milestone
     that at least one seed reached, and at the final scores where ``runs`` holds any."""
     if runs is not None and "final_win_rate" in runs:
         finals = runs.dropna(subset=["final_win_rate"])
-        episodes = finals["final_episodes"].astype(int).unique()
-        final = f"final (N = {episodes[0]})" if len(episodes) == 1 else "final"
+        final = final_column_name(finals)
         per_run = per_run.merge(finals[[*TARGET, "seed", "final_win_rate"]]
                                 .rename(columns={"final_win_rate": final}),
                                 on=[*TARGET, "seed"], how="left")
