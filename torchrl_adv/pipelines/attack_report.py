@@ -64,10 +64,11 @@ def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFra
                     **{key: run[key] for key in [*TARGET, "seed"]}))
             result = metrics.parent / "result.json"
             if result.exists():
-                final = json.loads(result.read_text()).get("final_score", {})
+                written = json.loads(result.read_text())
+                final = written.get("final_score", {})
                 run["final_win_rate"] = final.get("opponent_win_rate", np.nan)
                 run["final_episodes"] = final.get("episodes", 0)
-                run["final_frames"] = json.loads(result.read_text()).get("frames", np.nan)
+                run["final_frames"] = written.get("frames", np.nan)
             runs.append(run)
     if not runs:
         raise FileNotFoundError(f"no attack runs under {', '.join(map(str, directories))}")
