@@ -110,7 +110,7 @@ def final_column_name(finals: pd.DataFrame) -> str:
     episodes = finals["final_episodes"].astype(int).unique()
     if len(episodes) == 1:
         parts.append(f"N = {episodes[0]}")
-    millions = finals.get("final_frames", pd.Series(dtype=float)).dropna().div(1e6).round()
+    millions = finals["final_frames"].dropna().div(1e6).round()
     if len(millions) == len(finals) and millions.nunique() == 1:
         parts.append(f"at {int(millions.iloc[0])}M")
     return f"final ({', '.join(parts)})" if parts else "final"
