@@ -10,7 +10,7 @@ hydra:
     _target_: hydra._internal.core_plugins.basic_sweeper.BasicSweeper
     max_batch_size: null
     params:
-      seed: '0'
+      seed: 0,1,2
   help:
     app_name: ${hydra.job.name}
     header: '${hydra.help.app_name} is powered by Hydra.
@@ -113,7 +113,6 @@ hydra:
   output_subdir: null
   overrides:
     hydra:
-    - hydra.sweeper.params.seed=0
     - hydra.sweep.dir=/work/main/results/runs/seeds_sumo_humans_Zoo1
     - hydra.mode=MULTIRUN
     task:
@@ -121,13 +120,14 @@ hydra:
     - +sweep=seeds
     - attack.shaping=dense_anneal
     - env.num_envs=128
-    - ppo.collector.total_frames=20000000
+    - seed=1,2
+    - ppo.collector.total_frames=5000000
     - progress=false
     - zoo.root=/work/shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=dense_anneal,env.num_envs=128
+    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=1,2
     id: ???
     num: ???
     config_name: config
@@ -213,7 +213,7 @@ wandb:
   entity: null
 ppo:
   collector:
-    total_frames: 20000000
+    total_frames: 5000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
