@@ -64,15 +64,17 @@ def test_final_scores_get_their_own_column_and_the_mean_curve_stops_at_the_short
     assert mean.loc[1_015_808].tolist() == pytest.approx([0.3, 0.2, 0.4])
 
 
-def test_the_final_column_says_when_the_final_scores_were_taken(tmp_path):
-    for seed, frames in ((0, 20_004_864), (1, 19_988_480)):
-        write_run(tmp_path / f"b{seed}", seed, "victim_value", [(1_015_808, 0.2)])
+def test_final_scores_taken_at_different_frames_are_never_averaged_together(tmp_path):
+    finals = ((0, 20_004_864, 0.76), (1, 19_988_480, 0.70), (2, 5_013_504, 0.26))
+    for seed, frames, win_rate in finals:
+        write_run(tmp_path / f"b{seed}", seed, "dense_anneal", [(1_015_808, 0.2)])
         (tmp_path / f"b{seed}" / "result.json").write_text(json.dumps(
-            {"frames": frames, "final_score": {"episodes": 1000, "opponent_win_rate": 0.7}}))
-    header = (attack_report.merge(tmp_path) / "attack_milestones.md").read_text().splitlines()[0]
-    assert header.endswith("| final (N = 1000, at 20M) |")
+            {"frames": frames, "final_score": {"episodes": 1000, "opponent_win_rate": win_rate}}))
+    out = attack_report.merge(tmp_path)
 
-    (tmp_path / "b1" / "result.json").write_text(json.dumps(
-        {"frames": 5_013_504, "final_score": {"episodes": 200, "opponent_win_rate": 0.2}}))
-    header = (attack_report.merge(tmp_path) / "attack_milestones.md").read_text().splitlines()[0]
-    assert header.endswith("| final |")                       # neither N nor frames shared
+    header, _, row = (out / "attack_milestones.md").read_text().splitlines()
+    assert header.endswith("| final (N = 1000, at 5M) | final (N = 1000, at 20M) |")
+    assert row.endswith("| **0.260** (0.260) | **0.730** ± 0.042 (0.760 0.700) |")
+    summary = pd.read_csv(out / "attack_summary_by_victim.csv").set_index("final_frames_millions")
+    assert summary.loc[20, "count"] == 2 and summary.loc[20, "mean"] == pytest.approx(0.73)
+    assert summary.loc[5, "count"] == 1 and summary.loc[5, "mean"] == pytest.approx(0.26)

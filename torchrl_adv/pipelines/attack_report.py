@@ -9,10 +9,12 @@ one victim are compared seed set against seed set. Writes
 * ``attack_summary.csv``: one row per run (game, victim, attack, seed, frames, final and last
   evaluated win rates, the episodes and frames of the final score);
 * ``attack_summary_by_victim.csv``: mean, std, min, max and count over seeds of the final win
-  rate (or of the last evaluation, where no run has a final score);
+  rate, per attack and frames of the final score (or of the last evaluation, where no run has
+  a final score);
 * ``attack_milestones.csv`` and ``attack_milestones.md``: each run's evaluation win rate at 1 /
   2 / 5 / 10 / 20M frames (the first evaluation at or after the milestone), and per attack the
-  mean, std and number of seeds there, and of the final scores;
+  mean, std and number of seeds there, and of the final scores (one column per frames at which
+  final scores were taken);
 * ``win_rate_over_time.png``: the evaluation win rate against frames, the mean over seeds with
   its min-max band (as far as every seed has got) and each seed thin, one colour per attack,
   one panel per victim.
@@ -103,27 +105,25 @@ def spread_cell(values: pd.Series) -> str:
     return f"**{values.mean():.3f}**{spread} ({seeds})"
 
 
-def final_column_name(finals: pd.DataFrame) -> str:
-    """``final (N = 1000, at 20M)``: the episodes and the frames (in millions) of the final
-    scores, each part left out where the runs differ in it or did not record it."""
-    parts = []
-    episodes = finals["final_episodes"].astype(int).unique()
-    if len(episodes) == 1:
-        parts.append(f"N = {episodes[0]}")
-    millions = finals["final_frames"].dropna().div(1e6).round()
-    if len(millions) == len(finals) and millions.nunique() == 1:
-        parts.append(f"at {int(millions.iloc[0])}M")
-    return f"final ({', '.join(parts)})" if parts else "final"
+def final_column_name(run: pd.Series) -> str:
+    """``final (N = 1000, at 20M)``: the column of a run's final score, named by its episodes
+    and its frames (in millions, left out where the run did not record them). Final scores
+    taken at different frames get different columns, so that no mean mixes them."""
+    parts = [f"N = {int(run['final_episodes'])}"]
+    if not np.isnan(run["final_frames"]):
+        parts.append(f"at {round(run['final_frames'] / 1e6)}M")
+    return f"final ({', '.join(parts)})"
 
 
 def milestone_table(per_run: pd.DataFrame, runs: pd.DataFrame | None = None) -> str:
     """A markdown table: per attack, each seed's win rate and the mean ± std at each milestone
     that at least one seed reached, and at the final scores where ``runs`` holds any."""
     if runs is not None and "final_win_rate" in runs:
-        finals = runs.dropna(subset=["final_win_rate"])
-        final = final_column_name(finals)
-        per_run = per_run.merge(finals[[*TARGET, "seed", "final_win_rate"]]
-                                .rename(columns={"final_win_rate": final}),
+        finals = runs.dropna(subset=["final_win_rate"]).sort_values("final_frames")
+        finals = finals.assign(column=finals.apply(final_column_name, axis=1))
+        by_column = finals.pivot(index=[*TARGET, "seed"], columns="column",
+                                 values="final_win_rate")
+        per_run = per_run.merge(by_column[finals["column"].unique()].reset_index(),
                                 on=[*TARGET, "seed"], how="left")
     columns = [c for c in per_run.columns[len(TARGET) + 1:] if per_run[c].notna().any()]
     lines = ["| game | victim | attack | seeds | " + " | ".join(columns) + " |",
@@ -181,8 +181,14 @@ def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = N
     out = Path(out_dir or directories[0])
     out.mkdir(parents=True, exist_ok=True)
     runs.to_csv(out / "attack_summary.csv", index=False)
-    value = "final_win_rate" if "final_win_rate" in runs else "last_eval_win_rate"
-    runs.groupby(TARGET)[value].agg(["mean", "std", "min", "max", "count"]) \
+    if "final_win_rate" in runs:          # final scores taken at different frames kept apart
+        finals = runs.dropna(subset=["final_win_rate"])
+        finals = finals.assign(final_frames_millions=finals["final_frames"].div(1e6).round())
+        by_victim = finals.groupby([*TARGET, "final_frames_millions"], dropna=False)
+        value = "final_win_rate"
+    else:
+        by_victim, value = runs.groupby(TARGET), "last_eval_win_rate"
+    by_victim[value].agg(["mean", "std", "min", "max", "count"]) \
         .to_csv(out / "attack_summary_by_victim.csv")
     if len(curves):
         per_run = milestones(curves)
