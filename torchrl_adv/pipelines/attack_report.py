@@ -155,9 +155,9 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike) -> No
     for ax, (game, victim) in zip(axes[0], targets):
         target = curves[(curves["game"] == game) & (curves["victim"] == victim)]
         for attack, sel in target.groupby("attack"):
-            stats = seed_mean_curve(sel)
-            ax.plot(stats.index / 1e6, stats["mean"], color=colours[attack],
-                    label=f"{attack} (mean of {sel['seed'].nunique()} seeds)")
+            stats, seeds = seed_mean_curve(sel), sel["seed"].nunique()
+            label = f"{attack} (mean of {seeds} seeds)" if seeds > 1 else f"{attack} (1 seed)"
+            ax.plot(stats.index / 1e6, stats["mean"], color=colours[attack], label=label)
             ax.fill_between(stats.index / 1e6, stats["min"], stats["max"],
                             color=colours[attack], alpha=0.2)
             for _, seed_curve in sel.groupby("seed"):
