@@ -105,13 +105,21 @@ def spread_cell(values: pd.Series) -> str:
     return f"**{values.mean():.3f}**{spread} ({seeds})"
 
 
+def final_scores(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs that have a final score, with its frames rounded to millions
+    (``final_frames_millions``, NaN where the run did not record them)."""
+    finals = runs.dropna(subset=["final_win_rate"])
+    return finals.assign(final_frames_millions=finals["final_frames"].div(1e6).round())
+
+
 def final_column_name(run: pd.Series) -> str:
-    """``final (N = 1000, at 20M)``: the column of a run's final score, named by its episodes
-    and its frames (in millions, left out where the run did not record them). Final scores
-    taken at different frames get different columns, so that no mean mixes them."""
+    """``final (N = 1000, at 20M)``: the column of a run's final score (a row of
+    :func:`final_scores`), named by its episodes and its frames (left out where the run did not
+    record them). Final scores taken at different frames get different columns, so that no
+    mean mixes them."""
     parts = [f"N = {int(run['final_episodes'])}"]
-    if not np.isnan(run["final_frames"]):
-        parts.append(f"at {round(run['final_frames'] / 1e6)}M")
+    if not np.isnan(run["final_frames_millions"]):
+        parts.append(f"at {int(run['final_frames_millions'])}M")
     return f"final ({', '.join(parts)})"
 
 
@@ -119,7 +127,7 @@ def milestone_table(per_run: pd.DataFrame, runs: pd.DataFrame | None = None) -> 
     """A markdown table: per attack, each seed's win rate and the mean ± std at each milestone
     that at least one seed reached, and at the final scores where ``runs`` holds any."""
     if runs is not None and "final_win_rate" in runs:
-        finals = runs.dropna(subset=["final_win_rate"]).sort_values("final_frames")
+        finals = final_scores(runs).sort_values("final_frames")
         finals = finals.assign(column=finals.apply(final_column_name, axis=1))
         by_column = finals.pivot(index=[*TARGET, "seed"], columns="column",
                                  values="final_win_rate")
@@ -182,9 +190,7 @@ def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = N
     out.mkdir(parents=True, exist_ok=True)
     runs.to_csv(out / "attack_summary.csv", index=False)
     if "final_win_rate" in runs:          # final scores taken at different frames kept apart
-        finals = runs.dropna(subset=["final_win_rate"])
-        finals = finals.assign(final_frames_millions=finals["final_frames"].div(1e6).round())
-        by_victim = finals.groupby([*TARGET, "final_frames_millions"], dropna=False)
+        by_victim = final_scores(runs).groupby([*TARGET, "final_frames_millions"], dropna=False)
         value = "final_win_rate"
     else:
         by_victim, value = runs.groupby(TARGET), "last_eval_win_rate"
