@@ -78,3 +78,18 @@ def test_final_scores_taken_at_different_frames_are_never_averaged_together(tmp_
     summary = pd.read_csv(out / "attack_summary_by_victim.csv").set_index("final_frames_millions")
     assert summary.loc[20, "count"] == 2 and summary.loc[20, "mean"] == pytest.approx(0.73)
     assert summary.loc[5, "count"] == 1 and summary.loc[5, "mean"] == pytest.approx(0.26)
+
+
+def test_a_run_trained_on_after_its_final_score_reports_both_scores(tmp_path):
+    write_run(tmp_path / "b0", 0, "dense_anneal", [(1_015_808, 0.2), (5_013_504, 0.2)])
+    (tmp_path / "b0" / "result.json").write_text(json.dumps(
+        {"frames": 20_004_864, "final_score": {"episodes": 1000, "opponent_win_rate": 0.759},
+         "earlier_final_scores": [{"frames": 5_013_504, "final_score": {
+             "episodes": 1000, "opponent_win_rate": 0.219}}]}))
+    out = attack_report.merge(tmp_path)
+
+    header, _, row = (out / "attack_milestones.md").read_text().splitlines()
+    assert header.endswith("| 5M | final (N = 1000, at 5M) | final (N = 1000, at 20M) |")
+    assert row.endswith("| **0.219** (0.219) | **0.759** (0.759) |")
+    runs = pd.read_csv(out / "attack_summary.csv")
+    assert runs["final_frames"].tolist() == [5_013_504, 20_004_864]

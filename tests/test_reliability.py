@@ -202,10 +202,14 @@ def test_resume_with_another_config_is_refused_naming_the_keys(attack_folder, zo
         assert difference in message
     assert "total_frames" not in message.split("These may change")[0]
     assert fingerprint(attack_folder) == before
-    # The keys that may change (here: a longer run, another evaluation) go on with the run.
+    # The keys that may change (here: a longer run, another evaluation) go on with the run,
+    # and the final score it had at 256 frames is kept beside the new one.
+    first = json.loads((attack_folder / "result.json").read_text())
     result = hydra_run([*SMOKE, "resume=true", "ppo.collector.total_frames=384",
                         "ppo.eval.episodes=1"], attack_folder, zoo_root)
     assert result["frames"] == 384 and metric_frames(attack_folder) == [128, 256, 384]
+    assert result["earlier_final_scores"] == [{"frames": 256,
+                                               "final_score": first["final_score"]}]
 
 
 OLD_NAMES = {  # the PPO keys as runs stored them before the ppo group (all in the attack group)

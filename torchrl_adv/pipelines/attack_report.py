@@ -6,8 +6,9 @@ paper's Figure 3, the mean and spread over seeds.
 A run's *attack* is its reward shaping (``plain``, ``victim_value``, ...), so that the attacks of
 one victim are compared seed set against seed set. Writes
 
-* ``attack_summary.csv``: one row per run (game, victim, attack, seed, frames, final and last
-  evaluated win rates, the episodes and frames of the final score);
+* ``attack_summary.csv``: one row per run and final score (game, victim, attack, seed, frames,
+  final and last evaluated win rates, the episodes and frames of the final score; a run trained
+  on after a final score has a row for each);
 * ``attack_summary_by_victim.csv``: mean, std, min, max and count over seeds of the final win
   rate, per attack and frames of the final score (or of the last evaluation, where no run has
   a final score);
@@ -45,6 +46,19 @@ def attack_name(cfg) -> str:
     return "+".join([shaping] if isinstance(shaping, str) else list(shaping))
 
 
+def recorded_final_scores(folder: Path) -> list[dict]:
+    """The final scores in a run's ``result.json`` (``final_win_rate``, ``final_episodes``,
+    ``final_frames``), its earlier ones first; one empty record where it has none."""
+    path = folder / "result.json"
+    if not path.exists():
+        return [{}]
+    written = json.loads(path.read_text())
+    scores = [*written.get("earlier_final_scores", []), written]
+    return [{"final_win_rate": score.get("final_score", {}).get("opponent_win_rate", np.nan),
+             "final_episodes": score.get("final_score", {}).get("episodes", 0),
+             "final_frames": score.get("frames", np.nan)} for score in scores]
+
+
 def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(runs, curves): one row per run with a ``metrics.csv``, and its evaluation curve."""
     runs, curves = [], []
@@ -64,14 +78,7 @@ def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFra
                     if len(evaluated) else np.nan
                 curves.append(evaluated[["frames", "eval_win_rate"]].assign(
                     **{key: run[key] for key in [*TARGET, "seed"]}))
-            result = metrics.parent / "result.json"
-            if result.exists():
-                written = json.loads(result.read_text())
-                final = written.get("final_score", {})
-                run["final_win_rate"] = final.get("opponent_win_rate", np.nan)
-                run["final_episodes"] = final.get("episodes", 0)
-                run["final_frames"] = written.get("frames", np.nan)
-            runs.append(run)
+            runs.extend({**run, **final} for final in recorded_final_scores(metrics.parent))
     if not runs:
         raise FileNotFoundError(f"no attack runs under {', '.join(map(str, directories))}")
     curves = pd.concat(curves) if curves else pd.DataFrame(

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import logging
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -118,6 +120,20 @@ def final_scores(cfg, game: str, setup: Setup, learner_path: str) -> dict[str, d
     return scores
 
 
+def earlier_final_scores(folder: str | os.PathLike, frames: int) -> list[dict]:
+    """The final scores that the run in ``folder`` was given at other frames than ``frames``
+    (``{"frames", "final_score"}`` each, oldest first), read from its ``result.json``: a run
+    trained on past its first ``total_frames`` keeps the score it had there."""
+    path = Path(folder) / "result.json"
+    if not path.is_file():
+        return []
+    previous = json.loads(path.read_text())
+    scores = list(previous.get("earlier_final_scores", []))
+    if "final_score" in previous and "frames" in previous:
+        scores.append({"frames": previous["frames"], "final_score": previous["final_score"]})
+    return [score for score in scores if score["frames"] != frames]
+
+
 def _learner_rate(score: dict, learner_is_victim: bool) -> float:
     return score["victim_win_rate" if learner_is_victim else "opponent_win_rate"]
 
@@ -161,6 +177,7 @@ def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run) ->
                        reward_shaper=setup.reward_shaper, meta=setup.meta)
     result[setup.label] = result.pop("policy")
     first = next(iter(setup.evaluation))
+    result["earlier_final_scores"] = earlier_final_scores(run_folder.folder, result["frames"])
     if ppo.eval.final_episodes > 0:
         scores = final_scores(cfg, game, setup, result[setup.label])
         result["final_score"] = scores[first]
