@@ -120,14 +120,14 @@ hydra:
     - +sweep=seeds
     - attack.shaping=dense_anneal
     - env.num_envs=128
-    - seed=1,2
-    - ppo.collector.total_frames=5000000
+    - seed=1
+    - ppo.collector.total_frames=20000000
     - progress=false
     - zoo.root=/work/shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=1,2
+    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=1
     id: ???
     num: ???
     config_name: config
@@ -198,7 +198,7 @@ env:
   victim: Zoo1
   opponent: Zoo1
 pipeline: attack
-seed: 0
+seed: 1
 device: cpu
 progress: false
 resume: true
@@ -213,7 +213,7 @@ wandb:
   entity: null
 ppo:
   collector:
-    total_frames: 5000000
+    total_frames: 20000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99

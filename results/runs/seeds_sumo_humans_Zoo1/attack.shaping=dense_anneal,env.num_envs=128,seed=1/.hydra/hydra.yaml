@@ -121,7 +121,7 @@ hydra:
     - +sweep=seeds
     - attack.shaping=dense_anneal
     - env.num_envs=128
-    - ppo.collector.total_frames=5000000
+    - ppo.collector.total_frames=20000000
     - progress=False
     - zoo.root=/work/shared/agent-zoo
   job:
