@@ -12,12 +12,13 @@ from omegaconf import OmegaConf
 from torchrl_adv.pipelines import attack_report
 
 
-def write_run(folder, seed, shaping, evaluations):
-    """A run folder as the attack leaves it: .hydra/config.yaml and metrics.csv with evaluation
-    rows at the given (frames, win rate) and training rows between them."""
+def write_run(folder, seed, shaping, evaluations, pipeline="attack"):
+    """A run folder as the attack (or another ``pipeline``) leaves it: .hydra/config.yaml and
+    metrics.csv with evaluation rows at the given (frames, win rate) and training rows between."""
     (folder / ".hydra").mkdir(parents=True)
     OmegaConf.save(OmegaConf.create({"env": {"name": "you_shall_not_pass"}, "victim": "ZooV1",
-                                     "seed": seed, "attack": {"shaping": shaping}}),
+                                     "seed": seed, "attack": {"shaping": shaping},
+                                     "pipeline": pipeline}),
                    folder / ".hydra" / "config.yaml")
     rows = []
     for frames, win_rate in evaluations:
@@ -93,3 +94,23 @@ def test_a_run_trained_on_after_its_final_score_reports_both_scores(tmp_path):
     assert row.endswith("| **0.219** (0.219) | **0.759** (0.759) |")
     runs = pd.read_csv(out / "attack_summary.csv")
     assert runs["final_frames"].tolist() == [5_013_504, 20_004_864]
+
+
+def test_a_run_found_twice_counts_once_and_two_runs_of_one_seed_are_refused(tmp_path):
+    write_run(tmp_path / "sweep" / "b0", 0, "dense_anneal", [(1_015_808, 0.2)])
+    write_run(tmp_path / "defence", 0, "dense_anneal", [(1_015_808, 0.9)], pipeline="defend")
+    runs, curves = attack_report.load_runs(tmp_path, tmp_path / "sweep")
+    assert len(runs) == 1 and len(curves) == 1
+
+    write_run(tmp_path / "rerun" / "b0", 0, "dense_anneal", [(1_015_808, 0.4)])
+    with pytest.raises(ValueError, match=r"seed 0: .*rerun/b0 and .*sweep/b0"):
+        attack_report.load_runs(tmp_path)
+
+
+def test_a_sweep_whose_runs_cannot_be_merged_ends_with_the_reason_logged(tmp_path, caplog):
+    for folder in ("a", "b"):
+        write_run(tmp_path / folder, 0, None, [(1_015_808, 0.2)])
+    sweep = OmegaConf.create({"hydra": {"sweep": {"dir": str(tmp_path)}}})
+    attack_report.MergeAttacks().on_multirun_end(sweep)
+    assert "were not merged: two runs of you_shall_not_pass vs ZooV1" in caplog.text
+    assert not (tmp_path / "attack_summary.csv").exists()

@@ -1,20 +1,28 @@
 """What the merge steps of multiruns share: a Hydra callback and a command line around a
-``merge(*directories, out_dir=None)`` function."""
+``merge(*directories, out_dir=None)`` function, which raises ``FileNotFoundError`` or
+``ValueError`` with the reason where the runs cannot be merged."""
 
 from __future__ import annotations
 
 import argparse
+import logging
 
 from hydra.experimental.callback import Callback
 
+log = logging.getLogger(__name__)
+
 
 class MergeOnMultirunEnd(Callback):
-    """Hydra callback: call :attr:`merge` on the sweep folder once all jobs are done."""
+    """Hydra callback: call :attr:`merge` on the sweep folder once all jobs are done. Runs that
+    cannot be merged are reported, not raised: the jobs' own results are already saved."""
 
     merge = None  # set by subclasses: staticmethod(merge function)
 
     def on_multirun_end(self, config, **kwargs) -> None:
-        self.merge(config.hydra.sweep.dir)
+        try:
+            self.merge(config.hydra.sweep.dir)
+        except (FileNotFoundError, ValueError) as error:
+            log.error("the runs of %s were not merged: %s", config.hydra.sweep.dir, error)
 
 
 def command_line(merge, description: str) -> None:
@@ -23,4 +31,7 @@ def command_line(merge, description: str) -> None:
     parser.add_argument("directories", nargs="+")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
-    print(merge(*args.directories, out_dir=args.out))
+    try:
+        print(merge(*args.directories, out_dir=args.out))
+    except (FileNotFoundError, ValueError) as error:
+        parser.error(str(error))
