@@ -120,14 +120,14 @@ hydra:
     - +sweep=seeds
     - attack.shaping=dense_anneal
     - env.num_envs=128
-    - seed=1
+    - seed=2
     - ppo.collector.total_frames=20000000
     - progress=false
     - zoo.root=/work/shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=1
+    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=2
     id: ???
     num: ???
     config_name: config
@@ -198,7 +198,7 @@ env:
   victim: Zoo1
   opponent: Zoo1
 pipeline: attack
-seed: 1
+seed: 2
 device: cpu
 progress: false
 resume: true

@@ -121,15 +121,15 @@ hydra:
     - +sweep=seeds
     - attack.shaping=dense_anneal
     - env.num_envs=128
-    - ppo.collector.total_frames=5000000
+    - ppo.collector.total_frames=20000000
     - progress=False
     - zoo.root=/work/shared/agent-zoo
   job:
     name: run
     chdir: false
     override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=2
-    id: '1'
-    num: 1
+    id: '0'
+    num: 0
     config_name: config
     env_set: {}
     env_copy: []
