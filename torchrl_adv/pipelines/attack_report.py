@@ -61,13 +61,14 @@ def recorded_final_scores(folder: Path) -> list[dict]:
 
 def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(runs, curves): one row per attack run with a ``metrics.csv``, and its evaluation curve.
-    A run folder found under two of the directories counts once; two folders holding the same seed of
-    the same attack against the same victim are refused, naming both."""
+    A run folder found under two of the directories counts once; two folders holding the same
+    seed of the same attack against the same victim are refused, naming both."""
     runs, curves, folders = [], [], {}
     for directory in directories:
         for metrics in sorted(Path(directory).rglob("metrics.csv")):
-            config_path = metrics.parent / ".hydra" / "config.yaml"
-            if not config_path.exists() or metrics.parent.resolve() in folders.values():
+            folder = metrics.parent.resolve()
+            config_path = folder / ".hydra" / "config.yaml"
+            if not config_path.exists() or folder in folders.values():
                 continue
             cfg = OmegaConf.load(config_path)
             if OmegaConf.select(cfg, "pipeline", default="attack") != "attack":
@@ -76,9 +77,9 @@ def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFra
             if key in folders:
                 raise ValueError(
                     f"two runs of {cfg.env.name} vs {cfg.victim}, attack {key[2]}, seed {key[3]}: "
-                    f"{folders[key]} and {metrics.parent.resolve()}; move one of them out of the "
-                    f"folders merged, so that each seed is one run")
-            folders[key] = metrics.parent.resolve()
+                    f"{folders[key]} and {folder}; move one of them out of the folders merged, "
+                    f"so that each seed is one run")
+            folders[key] = folder
             rows = pd.read_csv(metrics)
             run = {**dict(zip([*TARGET, "seed"], key)), "frames": int(rows["frames"].max()),
                    "path": str(metrics.parent)}
