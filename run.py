@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 import sys
 
 import hydra
@@ -24,6 +25,14 @@ PIPELINES = {
 }
 
 
+def exit_on_sigterm(signum, frame):
+    """End the run on SIGTERM (``kill``, ``timeout``, a cluster's time limit or preemption) as
+    Ctrl-C ends it: its ``finally`` blocks run, so the run folder's lock is released, collector
+    workers are shut down and wandb closes. The last checkpoint is kept: ``resume=true`` goes on
+    from it."""
+    raise SystemExit(128 + signum)
+
+
 @hydra.main(version_base=None, config_path="conf", config_name="config")
 def main(cfg: DictConfig):
     if cfg.pipeline not in PIPELINES:
@@ -31,6 +40,8 @@ def main(cfg: DictConfig):
                  "+experiment=attack_kad or +experiment=score (see conf/experiment/).")
     from torchrl_adv.pipelines.runs import RunError
 
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:  # a launcher's own handler is kept
+        signal.signal(signal.SIGTERM, exit_on_sigterm)
     try:
         result = importlib.import_module(PIPELINES[cfg.pipeline]).run(cfg)
     except RunError as error:

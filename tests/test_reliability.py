@@ -17,6 +17,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -481,3 +482,44 @@ def test_an_attack_killed_again_and_again_ends_as_an_uninterrupted_one(tmp_path,
     result = json.loads((folder / "result.json").read_text())
     assert result["frames"] == TOTAL and result["final_score"]["episodes"] == 2
     assert not list(folder.glob("*.part")) and not (folder / runs.LOCK_NAME).exists()
+
+
+def group_alive_after(group: int, seconds: float) -> bool:
+    """Whether a process of the process group ``group`` is still there after ``seconds`` (an
+    ended child waits a moment to be reaped)."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(group, 0)
+        except ProcessLookupError:
+            return False
+        time.sleep(0.2)
+    return True
+
+
+def test_sigterm_ends_a_run_as_ctrl_c_does_and_it_resumes_where_it_stopped(tmp_path, zoo_root):
+    """``kill``, ``timeout`` or a cluster's time limit: the lock is released, the worker
+    processes end with the run, and ``resume=true`` goes on without a stale lock."""
+    folder = tmp_path / "run"
+    overrides = ["+experiment=attack_ysnp", "ppo=smoke", f"ppo.collector.total_frames={TOTAL}",
+                 f"ppo.collector.frames_per_batch={BATCH}", "ppo.eval.every=256",
+                 "ppo.eval.episodes=1", "ppo.eval.final_episodes=2", "env.num_envs=2",
+                 "env.num_workers=2", "progress=false", "wandb.mode=disabled",
+                 f"zoo.root={zoo_root}", f"hydra.run.dir={folder}", "resume=true"]
+    child = [sys.executable, str(REPO / "tests" / "interrupted_attack.py"), "none", "0"]
+    process = subprocess.Popen([*child, *overrides], cwd=REPO, stdout=subprocess.PIPE,
+                               stderr=subprocess.DEVNULL, text=True, start_new_session=True)
+    for line in process.stdout:
+        if line.startswith("ROW "):  # the first batch is logged: the run is well under way
+            os.killpg(process.pid, signal.SIGTERM)  # as a cluster sends it, to every process
+            break
+    process.communicate(timeout=120)
+    assert process.returncode == 128 + signal.SIGTERM
+    assert not (folder / runs.LOCK_NAME).exists()
+    assert 0 < len(metric_frames(folder)) < TOTAL // BATCH
+    assert not group_alive_after(process.pid, seconds=30)  # no worker outlived the run
+
+    resumed = subprocess.run([*child, *overrides], cwd=REPO, capture_output=True, text=True,
+                             timeout=300, check=True)
+    assert "stale lock" not in resumed.stderr
+    assert metric_frames(folder) == list(range(BATCH, TOTAL + 1, BATCH))
