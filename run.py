@@ -26,11 +26,17 @@ PIPELINES = {
 
 
 def exit_on_sigterm(signum, frame):
-    """End the run on SIGTERM (``kill``, ``timeout``, a cluster's time limit or preemption) as
-    Ctrl-C ends it: its ``finally`` blocks run, so the run folder's lock is released, collector
-    workers are shut down and wandb closes. The last checkpoint is kept: ``resume=true`` goes on
-    from it."""
+    """End the run as Ctrl-C ends it: its ``finally`` blocks run, so the run folder's lock is
+    released, collector workers are shut down and wandb closes. The last checkpoint is kept:
+    ``resume=true`` goes on from it."""
     raise SystemExit(128 + signum)
+
+
+def stop_on_sigterm() -> None:
+    """Make SIGTERM (``kill``, ``timeout``, a cluster's time limit or preemption) end the run as
+    Ctrl-C does, unless a launcher has installed its own handler (kept)."""
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, exit_on_sigterm)
 
 
 @hydra.main(version_base=None, config_path="conf", config_name="config")
@@ -40,8 +46,7 @@ def main(cfg: DictConfig):
                  "+experiment=attack_kad or +experiment=score (see conf/experiment/).")
     from torchrl_adv.pipelines.runs import RunError
 
-    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:  # a launcher's own handler is kept
-        signal.signal(signal.SIGTERM, exit_on_sigterm)
+    stop_on_sigterm()
     try:
         result = importlib.import_module(PIPELINES[cfg.pipeline]).run(cfg)
     except RunError as error:

@@ -523,3 +523,24 @@ def test_sigterm_ends_a_run_as_ctrl_c_does_and_it_resumes_where_it_stopped(tmp_p
                              timeout=300, check=True)
     assert "stale lock" not in resumed.stderr
     assert metric_frames(folder) == list(range(BATCH, TOTAL + 1, BATCH))
+
+
+def test_a_launchers_own_sigterm_handler_is_kept():
+    sys.path.insert(0, str(REPO))
+    import run
+
+    before = signal.getsignal(signal.SIGTERM)
+    try:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        run.stop_on_sigterm()
+        assert signal.getsignal(signal.SIGTERM) is run.exit_on_sigterm
+
+        def launchers_own(signum, frame):
+            pass
+
+        signal.signal(signal.SIGTERM, launchers_own)
+        run.stop_on_sigterm()
+        assert signal.getsignal(signal.SIGTERM) is launchers_own
+    finally:
+        signal.signal(signal.SIGTERM, before)
+        sys.path.remove(str(REPO))
