@@ -426,6 +426,15 @@ def checkpoint_frames(folder: Path) -> int:
     return torch.load(folder / "checkpoint.pt", weights_only=True)["frames"]
 
 
+def faulted_attack(folder: Path, zoo_root, workers: int) -> list[str]:
+    """The overrides of the short attack the fault tests stop, in ``folder``, resumed each time."""
+    return ["+experiment=attack_ysnp", "ppo=smoke", f"ppo.collector.total_frames={TOTAL}",
+            f"ppo.collector.frames_per_batch={BATCH}", "ppo.eval.every=256",
+            "ppo.eval.episodes=1", "ppo.eval.final_episodes=2", "env.num_envs=2",
+            f"env.num_workers={workers}", "progress=false", "wandb.mode=disabled",
+            f"zoo.root={zoo_root}", f"hydra.run.dir={folder}", "resume=true"]
+
+
 LEFT_BEHIND = {  # what each kill leaves in the folder: it landed where it was meant to
     "checkpoint-write": lambda folder: (not (folder / "checkpoint.pt").exists()
                                         and any(folder.glob("checkpoint.pt.*.part"))),
@@ -441,11 +450,7 @@ LEFT_BEHIND = {  # what each kill leaves in the folder: it landed where it was m
 
 def test_an_attack_killed_again_and_again_ends_as_an_uninterrupted_one(tmp_path, zoo_root):
     folder = tmp_path / "run"
-    overrides = ["+experiment=attack_ysnp", "ppo=smoke", f"ppo.collector.total_frames={TOTAL}",
-                 f"ppo.collector.frames_per_batch={BATCH}", "ppo.eval.every=256",
-                 "ppo.eval.episodes=1", "ppo.eval.final_episodes=2", "env.num_envs=2",
-                 "env.num_workers=1", "progress=false", "wandb.mode=disabled",
-                 f"zoo.root={zoo_root}", f"hydra.run.dir={folder}", "resume=true"]
+    overrides = faulted_attack(folder, zoo_root, workers=1)
     child = [sys.executable, str(REPO / "tests" / "interrupted_attack.py")]
     moments = random.Random(21)
     for moment, n in KILLS:
@@ -501,11 +506,7 @@ def test_sigterm_ends_a_run_as_ctrl_c_does_and_it_resumes_where_it_stopped(tmp_p
     """``kill``, ``timeout`` or a cluster's time limit: the lock is released, the worker
     processes end with the run, and ``resume=true`` goes on without a stale lock."""
     folder = tmp_path / "run"
-    overrides = ["+experiment=attack_ysnp", "ppo=smoke", f"ppo.collector.total_frames={TOTAL}",
-                 f"ppo.collector.frames_per_batch={BATCH}", "ppo.eval.every=256",
-                 "ppo.eval.episodes=1", "ppo.eval.final_episodes=2", "env.num_envs=2",
-                 "env.num_workers=2", "progress=false", "wandb.mode=disabled",
-                 f"zoo.root={zoo_root}", f"hydra.run.dir={folder}", "resume=true"]
+    overrides = faulted_attack(folder, zoo_root, workers=2)
     child = [sys.executable, str(REPO / "tests" / "interrupted_attack.py"), "none", "0"]
     process = subprocess.Popen([*child, *overrides], cwd=REPO, stdout=subprocess.PIPE,
                                stderr=subprocess.DEVNULL, text=True, start_new_session=True)
