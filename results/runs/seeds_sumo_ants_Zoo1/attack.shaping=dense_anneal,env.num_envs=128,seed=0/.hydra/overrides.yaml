@@ -1,0 +1,8 @@
+- seed=0
+- +experiment=attack_sumo_ants
+- +sweep=seeds
+- attack.shaping=dense_anneal
+- env.num_envs=128
+- ppo.collector.total_frames=20000000
+- progress=False
+- zoo.root=/work/shared/agent-zoo
