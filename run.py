@@ -11,6 +11,7 @@ import importlib
 import os
 import signal
 import sys
+import threading
 
 import hydra
 from omegaconf import DictConfig
@@ -34,8 +35,10 @@ def exit_on_sigterm(signum, frame):
 
 def stop_on_sigterm() -> None:
     """Make SIGTERM (``kill``, ``timeout``, a cluster's time limit or preemption) end the run as
-    Ctrl-C does, unless a launcher has installed its own handler (kept)."""
-    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+    Ctrl-C does, unless a launcher has installed its own handler (kept) or runs the job off the
+    main thread (where Python cannot install one)."""
+    if threading.current_thread() is threading.main_thread() \
+            and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
         signal.signal(signal.SIGTERM, exit_on_sigterm)
 
 

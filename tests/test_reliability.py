@@ -17,6 +17,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -542,6 +543,20 @@ def test_a_launchers_own_sigterm_handler_is_kept():
         signal.signal(signal.SIGTERM, launchers_own)
         run.stop_on_sigterm()
         assert signal.getsignal(signal.SIGTERM) is launchers_own
+
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a launcher's job thread: left alone
+        errors = []
+
+        def job():
+            try:
+                run.stop_on_sigterm()
+            except Exception as error:  # signal.signal off the main thread raises ValueError
+                errors.append(error)
+
+        thread = threading.Thread(target=job)
+        thread.start()
+        thread.join()
+        assert errors == [] and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
     finally:
         signal.signal(signal.SIGTERM, before)
         sys.path.remove(str(REPO))
