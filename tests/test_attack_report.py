@@ -12,11 +12,13 @@ from omegaconf import OmegaConf
 from torchrl_adv.pipelines import attack_report
 
 
-def write_run(folder, seed, shaping, evaluations, pipeline="attack"):
+def write_run(folder, seed, shaping, evaluations, pipeline="attack", train_win_rates=(),
+              game="you_shall_not_pass", victim="ZooV1"):
     """A run folder as the attack (or another ``pipeline``) leaves it: .hydra/config.yaml and
-    metrics.csv with evaluation rows at the given (frames, win rate) and training rows between."""
+    metrics.csv with evaluation rows at the given (frames, win rate) and training rows between,
+    then a training row per ``train_win_rates`` (None: a batch that finished no episode)."""
     (folder / ".hydra").mkdir(parents=True)
-    OmegaConf.save(OmegaConf.create({"env": {"name": "you_shall_not_pass"}, "victim": "ZooV1",
+    OmegaConf.save(OmegaConf.create({"env": {"name": game}, "victim": victim,
                                      "seed": seed, "attack": {"shaping": shaping},
                                      "pipeline": pipeline}),
                    folder / ".hydra" / "config.yaml")
@@ -24,7 +26,17 @@ def write_run(folder, seed, shaping, evaluations, pipeline="attack"):
     for frames, win_rate in evaluations:
         rows.append({"frames": frames - 16384, "eval_win_rate": None})
         rows.append({"frames": frames, "eval_win_rate": win_rate})
+    last = rows[-1]["frames"] if rows else 0
+    rows.extend({"frames": last + 16384 * (i + 1), "eval_win_rate": None, "train_win_rate": rate}
+                for i, rate in enumerate(train_win_rates))
     pd.DataFrame(rows).to_csv(folder / "metrics.csv", index=False)
+
+
+def write_final(folder, frames, win_rate, ci95):
+    """The run's result.json with an N = 1000 final score."""
+    (folder / "result.json").write_text(json.dumps(
+        {"frames": frames, "final_score": {"episodes": 1000, "opponent_win_rate": win_rate,
+                                           "opponent_win_ci95": ci95}}))
 
 
 def test_seeds_of_each_attack_are_merged_at_the_milestones(tmp_path):
@@ -114,3 +126,66 @@ def test_a_sweep_whose_runs_cannot_be_merged_ends_with_the_reason_logged(tmp_pat
     attack_report.MergeAttacks().on_multirun_end(sweep)
     assert "were not merged: two runs of you_shall_not_pass vs ZooV1" in caplog.text
     assert not (tmp_path / "attack_summary.csv").exists()
+
+
+def test_the_paper_picks_the_seed_with_the_best_training_win_rate_over_its_last_batches(tmp_path):
+    # seed 0 ends best over its last 2 batches (0.8); seed 1 has the best single last batch
+    # (0.95) but a worse window (0.475); seed 2 has the best evaluation but not the best training
+    write_run(tmp_path / "s0", 0, None, [(1_015_808, 0.5)], train_win_rates=[0.1, 0.7, None, 0.9])
+    write_run(tmp_path / "s1", 1, None, [(1_015_808, 0.5)], train_win_rates=[0.9, 0.0, 0.95])
+    write_run(tmp_path / "s2", 2, None, [(1_015_808, 0.95)], train_win_rates=[0.5, 0.5])
+    write_final(tmp_path / "s0", 1_081_344, 0.62, [0.59, 0.65])
+    runs, _ = attack_report.load_runs(tmp_path, window=2)
+    assert runs.set_index("seed")["end_train_win_rate"].to_dict() == pytest.approx(
+        {0: 0.8, 1: 0.475, 2: 0.5})
+    picked = attack_report.picked_seeds(runs).iloc[0]
+    assert picked["seed"] == 0 and picked["final_win_rate"] == 0.62
+    runs, _ = attack_report.load_runs(tmp_path, window=1)             # the last batch alone
+    assert attack_report.picked_seeds(runs).iloc[0]["seed"] == 1
+
+
+def test_the_victim_table_reports_every_seed_started_beside_the_picked_seed_and_the_best_zoo(
+        tmp_path):
+    for seed, (at_5m, train) in enumerate([(0.4, 0.5), (0.6, 0.9), (None, 0.1)]):
+        evaluations = [(1_015_808, 0.1)] + ([(5_013_504, at_5m)] if at_5m is not None else [])
+        write_run(tmp_path / f"s{seed}", seed, None, evaluations, train_win_rates=[train])
+    write_final(tmp_path / "s1", 5_046_272, 0.55, [0.52, 0.58])
+    matrix = tmp_path / "matrix.csv"
+    pd.DataFrame({"game": "you_shall_not_pass", "victim": ["ZooV1"] * 4 + ["ZooMV1"],
+                  "opponent": ["ZooO1", "ZooO2", "Rand", "Zero", "ZooO1"],
+                  "opponent_win_rate": [0.49, 0.30, 0.03, 0.02, 0.78]}).to_csv(matrix, index=False)
+    out = attack_report.merge(tmp_path, baselines=[matrix], window=1)
+
+    row = pd.read_csv(out / "attack_by_victim.csv").iloc[0]
+    assert row["seeds"] == 3                                   # the seed stopped before 5M too
+    assert row["5M_mean"] == pytest.approx(0.5) and row["5M_count"] == 2
+    assert row["picked_seed"] == 1 and row["final_win_rate"] == 0.55
+    assert row["best_zoo"] == "ZooO1" and row["best_zoo_win_rate"] == 0.49   # masked row apart
+    assert row["beats_best_zoo"] == "yes"                     # 0.52 > 0.49
+    table = (out / "attack_by_victim.md").read_text()
+    assert "| 3 | 0.500 ± 0.141 (2) |" in table and "**55.0%** (52.0–58.0; N = 1000, at 5M)" in table
+    assert "| ZooO1 49.0% | yes |" in table
+    assert attack_report.beats(0.45, 0.55, 0.49) == "within CI"
+    assert attack_report.beats(0.30, 0.40, 0.49) == "no"
+
+
+def test_the_win_rate_figure_has_a_panel_per_victim_with_its_baselines(tmp_path, monkeypatch):
+    victims = [("kick_and_defend", "ZooV1"), ("kick_and_defend", "ZooV2"),
+               ("sumo_ants", "Zoo1"), ("sumo_ants", "Zoo2"), ("sumo_ants", "Zoo3")]
+    for game, victim in victims:
+        write_run(tmp_path / game / victim, 0, None, [(1_015_808, 0.2)], game=game, victim=victim)
+    baselines = pd.DataFrame([{"game": "sumo_ants", "victim": "Zoo1", "best_zoo": "Zoo4",
+                               "best_zoo_win_rate": 0.465, "Rand_win_rate": 0.044,
+                               "Zero_win_rate": float("nan")}])
+    drawn = {}
+    monkeypatch.setattr(attack_report.plt.Figure, "savefig",
+                        lambda fig, path, **kw: drawn.update(axes=fig.axes))
+    _, curves = attack_report.load_runs(tmp_path)
+    attack_report.plot_win_rate_over_time(curves, tmp_path / "f.png", baselines, columns=4)
+
+    visible = [ax for ax in drawn["axes"] if ax.get_visible()]
+    assert len(drawn["axes"]) == 8 and len(visible) == 5          # two rows of four
+    ants = next(ax for ax in visible if ax.get_title() == "sumo_ants Zoo1")
+    lines = {line.get_label(): line.get_ydata()[0] for line in ants.get_lines()}
+    assert lines["Zoo4 (best Zoo) 0.47"] == 0.465 and lines["Rand 0.04"] == 0.044
+    assert not any(label.startswith("Zero") for label in lines)    # not measured: no line

@@ -16,9 +16,17 @@ one victim are compared seed set against seed set. Writes
   2 / 5 / 10 / 20M frames (the first evaluation at or after the milestone), and per attack the
   mean, std and number of seeds there, and of the final scores (one column per frames at which
   final scores were taken);
+* ``attack_by_victim.md`` / ``.csv``: per victim and attack, the seeds started, the mean ± std
+  over all of them at 5 / 10 / 20M, the seed the paper would pick (:func:`picked_seeds`) with its
+  final score and 95% interval, and, given score matrices (``--baselines``), the victim's best
+  Zoo opponent and whether the picked seed beats it;
 * ``win_rate_over_time.png``: the evaluation win rate against frames, the mean over seeds with
   its min-max band (as far as every seed has got) and each seed thin, one colour per attack,
-  one panel per victim.
+  one panel per victim, with the victim's best Zoo opponent, Rand and Zero as horizontal lines
+  where score matrices are given.
+
+    python -m torchrl_adv.pipelines.attack_report results/runs/seeds_* \\
+        --baselines results/score_matrix/*/matrix.csv --out results/attacks
 """
 
 from __future__ import annotations
@@ -36,6 +44,10 @@ from torchrl_adv.pipelines.plotting import plt
 
 MILESTONES = (1_000_000, 2_000_000, 5_000_000, 10_000_000, 20_000_000)
 TARGET = ["game", "victim", "attack"]
+PICK_WINDOW = 50     # batches: the original code's highest_win_rate.py, --episode-window 50
+BASELINES = ("Rand", "Zero")
+FINAL_COLUMNS = ("final_win_rate", "final_ci_low", "final_ci_high", "final_episodes",
+                 "final_frames")
 
 
 def attack_name(cfg) -> str:
@@ -54,15 +66,34 @@ def recorded_final_scores(folder: Path) -> list[dict]:
         return [{}]
     written = json.loads(path.read_text())
     scores = [*written.get("earlier_final_scores", []), written]
-    return [{"final_win_rate": score.get("final_score", {}).get("opponent_win_rate", np.nan),
-             "final_episodes": score.get("final_score", {}).get("episodes", 0),
-             "final_frames": score.get("frames", np.nan)} for score in scores]
+    records = []
+    for score in scores:
+        final = score.get("final_score", {})
+        low, high = final.get("opponent_win_ci95", (np.nan, np.nan))
+        records.append({"final_win_rate": final.get("opponent_win_rate", np.nan),
+                        "final_ci_low": low, "final_ci_high": high,
+                        "final_episodes": final.get("episodes", 0),
+                        "final_frames": score.get("frames", np.nan)})
+    return records
 
 
-def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(runs, curves): one row per attack run with a ``metrics.csv``, and its evaluation curve.
-    A run folder found under two of the directories counts once; two folders holding the same
-    seed of the same attack against the same victim are refused, naming both."""
+def end_training_win_rate(rows: pd.DataFrame, window: int = PICK_WINDOW) -> float:
+    """The training win rate at the end of a run, as the paper picks its seeds: the mean of
+    ``train_win_rate`` over the last ``window`` batches that finished an episode (NaN where
+    none did)."""
+    if "train_win_rate" not in rows:
+        return np.nan
+    logged = rows["train_win_rate"].dropna()
+    return float(logged.iloc[-window:].mean()) if len(logged) else np.nan
+
+
+def load_runs(*directories: str | os.PathLike,
+              window: int = PICK_WINDOW) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(runs, curves): one row per attack run with a ``metrics.csv`` (and per final score), with
+    its training win rate at the end (:func:`end_training_win_rate` over ``window`` batches), and
+    its evaluation curve. A run folder found under two of the directories counts once; two
+    folders holding the same seed of the same attack against the same victim are refused,
+    naming both."""
     runs, curves, folders = [], [], {}
     for directory in directories:
         for metrics in sorted(Path(directory).rglob("metrics.csv")):
@@ -82,6 +113,7 @@ def load_runs(*directories: str | os.PathLike) -> tuple[pd.DataFrame, pd.DataFra
             folders[key] = folder
             rows = pd.read_csv(metrics)
             run = {**dict(zip([*TARGET, "seed"], key)), "frames": int(rows["frames"].max()),
+                   "end_train_win_rate": end_training_win_rate(rows, window),
                    "path": str(metrics.parent)}
             if "eval_win_rate" in rows:
                 evaluated = rows.dropna(subset=["eval_win_rate"])
@@ -161,6 +193,95 @@ def milestone_table(per_run: pd.DataFrame, runs: pd.DataFrame | None = None) -> 
     return "\n".join(lines) + "\n"
 
 
+def picked_seeds(runs: pd.DataFrame) -> pd.DataFrame:
+    """The seed the paper reports for each victim and attack: the one with the highest training
+    win rate at the end (``end_train_win_rate``; the lower seed on a tie), with its latest final
+    score (NaN where it has none yet). One row per game, victim and attack."""
+    missing = [column for column in FINAL_COLUMNS if column not in runs]
+    runs = runs.assign(**dict.fromkeys(missing, np.nan))     # no run has a final score yet
+    latest = runs.sort_values("final_frames", na_position="first") \
+        .groupby([*TARGET, "seed"], as_index=False).last()
+    ranked = latest.sort_values(["end_train_win_rate", "seed"], ascending=[False, True],
+                                na_position="last")
+    return ranked.groupby(TARGET, as_index=False).first()
+
+
+def load_baselines(*matrices: str | os.PathLike) -> pd.DataFrame:
+    """Each victim's baselines from score matrices (``matrix.csv``): its best Zoo opponent (name
+    and win rate) and the win rates of Rand and Zero. One row per game and victim."""
+    cells = pd.concat([pd.read_csv(path) for path in matrices], ignore_index=True)
+    rows = []
+    for (game, victim), cell in cells.groupby(["game", "victim"]):
+        row = {"game": game, "victim": victim, "best_zoo": None, "best_zoo_win_rate": np.nan}
+        zoo = cell[cell["opponent"].str.match(r"Zoo(?!M)")]
+        if len(zoo):
+            best = zoo.loc[zoo["opponent_win_rate"].idxmax()]
+            row.update(best_zoo=best["opponent"], best_zoo_win_rate=best["opponent_win_rate"])
+        for name in BASELINES:
+            rate = cell.loc[cell["opponent"] == name, "opponent_win_rate"]
+            row[f"{name}_win_rate"] = float(rate.iloc[0]) if len(rate) else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["game", "victim", "best_zoo", "best_zoo_win_rate",
+                                       *(f"{name}_win_rate" for name in BASELINES)])
+
+
+def beats(low: float, high: float, rate: float) -> str:
+    """Whether a score with 95% interval [low, high] beats a baseline's ``rate``: ``yes``,
+    ``no``, ``within CI``, or '' where either is missing."""
+    if np.isnan(low) or np.isnan(rate):
+        return ""
+    return "yes" if low > rate else "no" if high < rate else "within CI"
+
+
+def victim_table(runs: pd.DataFrame, per_run: pd.DataFrame,
+                 baselines: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Per game, victim and attack: the seeds started, the mean, std and count of the evaluation
+    win rate at 5 / 10 / 20M over all of them, the picked seed (:func:`picked_seeds`) with its
+    training win rate, final score and interval, and the victim's best Zoo opponent with
+    :func:`beats`."""
+    table = per_run.groupby(TARGET)["seed"].nunique().rename("seeds").reset_index()
+    for milestone in ("5M", "10M", "20M"):
+        stats = per_run.groupby(TARGET)[milestone].agg(["mean", "std", "count"])
+        table = table.merge(stats.add_prefix(f"{milestone}_").reset_index(), on=TARGET)
+    picked = picked_seeds(runs)[[*TARGET, "seed", "end_train_win_rate", *FINAL_COLUMNS]] \
+        .rename(columns={"seed": "picked_seed"})
+    table = table.merge(picked, on=TARGET, how="left")
+    zoo = ["game", "victim", "best_zoo", "best_zoo_win_rate"]
+    table = table.merge(pd.DataFrame(columns=zoo) if baselines is None else baselines[zoo],
+                        on=["game", "victim"], how="left")
+    table["beats_best_zoo"] = [beats(*row) for row in table[
+        ["final_ci_low", "final_ci_high", "best_zoo_win_rate"]].astype(float).to_numpy()]
+    return table
+
+
+def victim_table_markdown(table: pd.DataFrame) -> str:
+    """:func:`victim_table` as markdown: mean ± std (seeds) at each milestone, the picked seed
+    and its final score in percent with its 95% interval, the best Zoo opponent."""
+    def spread(row, milestone):
+        count = int(row[f"{milestone}_count"])
+        if not count:
+            return ""
+        std = f" ± {row[f'{milestone}_std']:.3f}" if count > 1 else ""
+        return f"{row[f'{milestone}_mean']:.3f}{std} ({count})"
+
+    lines = ["| game | victim | attack | seeds started | 5M | 10M | 20M | picked seed "
+             "(training win rate) | picked seed's final | best Zoo opponent | beats it |",
+             "|---" * 11 + "|"]
+    for _, row in table.iterrows():
+        picked = "" if np.isnan(row["end_train_win_rate"]) else \
+            f"{int(row['picked_seed'])} ({row['end_train_win_rate']:.2f})"
+        final = "" if np.isnan(row["final_win_rate"]) else (
+            f"**{100 * row['final_win_rate']:.1f}%** ({100 * row['final_ci_low']:.1f}–"
+            f"{100 * row['final_ci_high']:.1f}; N = {int(row['final_episodes'])}, "
+            f"at {row['final_frames'] / 1e6:.0f}M)")
+        zoo = "" if not isinstance(row["best_zoo"], str) else \
+            f"{row['best_zoo']} {100 * row['best_zoo_win_rate']:.1f}%"
+        lines.append(f"| {row['game']} | {row['victim']} | {row['attack']} | {row['seeds']} | "
+                     + " | ".join(spread(row, m) for m in ("5M", "10M", "20M"))
+                     + f" | {picked} | {final} | {zoo} | {row['beats_best_zoo']} |")
+    return "\n".join(lines) + "\n"
+
+
 def seed_mean_curve(curves: pd.DataFrame) -> pd.DataFrame:
     """Mean, min and max of one attack's evaluation win rate over its seeds, at the frames that
     every seed has evaluated (a run still in progress ends the mean where it stands)."""
@@ -170,15 +291,39 @@ def seed_mean_curve(curves: pd.DataFrame) -> pd.DataFrame:
     return stats[by_frames.count() == seeds]
 
 
-def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike) -> None:
+BASELINE_STYLES = {"best_zoo": ("black", "--"), "Rand": ("grey", ":"), "Zero": ("grey", "-.")}
+
+
+def plot_baselines(ax, baseline: pd.Series) -> None:
+    """The victim's best Zoo opponent, Rand and Zero as horizontal lines (those measured)."""
+    for name, (colour, style) in BASELINE_STYLES.items():
+        rate = baseline[f"{name}_win_rate"]
+        if not np.isnan(rate):
+            label = f"{baseline['best_zoo']} (best Zoo)" if name == "best_zoo" else name
+            ax.axhline(rate, color=colour, linestyle=style, linewidth=0.9,
+                       label=f"{label} {rate:.2f}")
+
+
+def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike,
+                            baselines: pd.DataFrame | None = None, columns: int = 4) -> None:
     """Mean evaluation win rate over seeds against frames (where every seed has got to), with
-    the min-max band and each seed as a thin line; one colour per attack, one panel per victim."""
+    the min-max band and each seed as a thin line; one colour per attack, one panel per victim
+    (``columns`` panels a row), and the victim's ``baselines`` (:func:`load_baselines`) as
+    horizontal lines."""
     targets = curves.groupby(["game", "victim"]).size().index.tolist()
-    fig, axes = plt.subplots(1, max(1, len(targets)), figsize=(3.6 * max(1, len(targets)), 3.2),
-                             squeeze=False, sharey=True)
+    columns = max(1, min(columns, len(targets)))
+    rows = max(1, -(-len(targets) // columns))
+    fig, axes = plt.subplots(rows, columns, figsize=(3.6 * columns, 3.2 * rows), squeeze=False,
+                             sharey=True)
+    for ax in axes.flat[len(targets):]:
+        ax.set_visible(False)
     colours = dict(zip(sorted(curves["attack"].unique()), plt.rcParams["axes.prop_cycle"]
                        .by_key()["color"] * 4))
-    for ax, (game, victim) in zip(axes[0], targets):
+    if baselines is not None:
+        baselines = baselines.set_index(["game", "victim"])
+    for ax, (game, victim) in zip(axes.flat, targets):
+        if baselines is not None and (game, victim) in baselines.index:
+            plot_baselines(ax, baselines.loc[(game, victim)])
         target = curves[(curves["game"] == game) & (curves["victim"] == victim)]
         for attack, sel in target.groupby("attack"):
             stats, seeds = seed_mean_curve(sel), sel["seed"].nunique()
@@ -193,17 +338,21 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike) -> No
         ax.set_xlabel("million steps")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    axes[0][0].set_ylabel("adversary win rate")
+        ax.legend(fontsize=6)
+    for row in axes:
+        row[0].set_ylabel("adversary win rate")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
 
-def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = None) -> Path:
+def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = None,
+          baselines: list[str | os.PathLike] | None = None, window: int = PICK_WINDOW) -> Path:
     """Merge the runs under ``directories`` into the tables and the figure (module docstring)
-    in ``out_dir`` (default: the first directory)."""
-    runs, curves = load_runs(*directories)
+    in ``out_dir`` (default: the first directory); ``baselines``: score matrices' ``matrix.csv``
+    files; ``window``: the batches over which the picked seed's training win rate is taken."""
+    runs, curves = load_runs(*directories, window=window)
+    baselines = load_baselines(*baselines) if baselines else None
     out = Path(out_dir or directories[0])
     out.mkdir(parents=True, exist_ok=True)
     runs.to_csv(out / "attack_summary.csv", index=False)
@@ -219,7 +368,11 @@ def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = N
         per_run.to_csv(out / "attack_milestones.csv", index=False)
         (out / "attack_milestones.md").write_text(milestone_table(per_run, runs),
                                                   encoding="utf-8")
-        plot_win_rate_over_time(curves, out / "win_rate_over_time.png")
+        by_victim = victim_table(runs, per_run, baselines)
+        by_victim.to_csv(out / "attack_by_victim.csv", index=False)
+        (out / "attack_by_victim.md").write_text(victim_table_markdown(by_victim),
+                                                 encoding="utf-8")
+        plot_win_rate_over_time(curves, out / "win_rate_over_time.png", baselines)
     return out
 
 
@@ -230,7 +383,11 @@ class MergeAttacks(MergeOnMultirunEnd):
 
 
 def main() -> None:
-    command_line(merge, "Merge attack runs into tables and a figure.")
+    command_line(merge, "Merge attack runs into tables and a figure.", {
+        "--baselines": {"nargs": "+", "metavar": "MATRIX_CSV", "help":
+                        "score matrices (matrix.csv) giving each victim's Zoo, Rand and Zero"},
+        "--window": {"type": int, "default": PICK_WINDOW, "help":
+                     "batches over which the training win rate picks the seed (default 50)"}})
 
 
 if __name__ == "__main__":

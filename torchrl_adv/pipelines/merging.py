@@ -25,13 +25,17 @@ class MergeOnMultirunEnd(Callback):
             log.error("the runs of %s were not merged: %s", config.hydra.sweep.dir, error)
 
 
-def command_line(merge, description: str) -> None:
-    """``python -m <module> DIR [DIR ...] [--out DIR]``."""
+def command_line(merge, description: str, options: dict[str, dict] | None = None) -> None:
+    """``python -m <module> DIR [DIR ...] [--out DIR] [--<option> ...]``: each of ``options``
+    (flag: ``add_argument`` keywords) is passed to ``merge`` as the keyword of its name."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("directories", nargs="+")
     parser.add_argument("--out", default=None)
-    args = parser.parse_args()
+    for flag, keywords in (options or {}).items():
+        parser.add_argument(flag, **keywords)
+    args = vars(parser.parse_args())
+    directories, out = args.pop("directories"), args.pop("out")
     try:
-        print(merge(*args.directories, out_dir=args.out))
+        print(merge(*directories, out_dir=out, **args))
     except (FileNotFoundError, ValueError) as error:
         parser.error(str(error))
