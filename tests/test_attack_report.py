@@ -174,9 +174,10 @@ def test_the_win_rate_figure_has_a_panel_per_victim_with_its_baselines(tmp_path,
                ("sumo_ants", "Zoo1"), ("sumo_ants", "Zoo2"), ("sumo_ants", "Zoo3")]
     for game, victim in victims:
         write_run(tmp_path / game / victim, 0, None, [(1_015_808, 0.2)], game=game, victim=victim)
-    baselines = pd.DataFrame([{"game": "sumo_ants", "victim": "Zoo1", "best_zoo": "Zoo4",
+    baselines = pd.DataFrame([{"game": "sumo_ants", "victim": victim, "best_zoo": "Zoo4",
                                "best_zoo_win_rate": 0.465, "Rand_win_rate": 0.044,
-                               "Zero_win_rate": float("nan")}])
+                               "Zero_win_rate": float("nan")}
+                              for victim in ("Zoo1", "Zoo4", "ZooM1")])   # Zoo4: no runs
     drawn = {}
     monkeypatch.setattr(attack_report.plt.Figure, "savefig",
                         lambda fig, path, **kw: drawn.update(axes=fig.axes))
@@ -184,7 +185,9 @@ def test_the_win_rate_figure_has_a_panel_per_victim_with_its_baselines(tmp_path,
     attack_report.plot_win_rate_over_time(curves, tmp_path / "f.png", baselines, columns=4)
 
     visible = [ax for ax in drawn["axes"] if ax.get_visible()]
-    assert len(drawn["axes"]) == 8 and len(visible) == 5          # two rows of four
+    assert len(drawn["axes"]) == 8 and len(visible) == 6          # two rows of four
+    titles = [ax.get_title() for ax in visible]
+    assert "sumo_ants Zoo4" in titles and "sumo_ants ZooM1" not in titles   # masked: no panel
     ants = next(ax for ax in visible if ax.get_title() == "sumo_ants Zoo1")
     lines = {line.get_label(): line.get_ydata()[0] for line in ants.get_lines()}
     assert lines["Zoo4 (best Zoo) 0.47"] == 0.465 and lines["Rand 0.04"] == 0.044

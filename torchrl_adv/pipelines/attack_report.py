@@ -309,8 +309,13 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike,
     """Mean evaluation win rate over seeds against frames (where every seed has got to), with
     the min-max band and each seed as a thin line; one colour per attack, one panel per victim
     (``columns`` panels a row), and the victim's ``baselines`` (:func:`load_baselines`) as
-    horizontal lines."""
-    targets = curves.groupby(["game", "victim"]).size().index.tolist()
+    horizontal lines; a victim of the baselines without runs (not a masked one) gets a panel
+    that says so, so that the figure shows every victim."""
+    targets = set(curves.groupby(["game", "victim"]).size().index)
+    if baselines is not None:
+        targets |= set(baselines.loc[~baselines["victim"].str.match(r"ZooM"),
+                                     ["game", "victim"]].itertuples(index=False, name=None))
+    targets = sorted(targets)
     columns = max(1, min(columns, len(targets)))
     rows = max(1, -(-len(targets) // columns))
     fig, axes = plt.subplots(rows, columns, figsize=(3.6 * columns, 3.2 * rows), squeeze=False,
@@ -325,6 +330,8 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike,
         if baselines is not None and (game, victim) in baselines.index:
             plot_baselines(ax, baselines.loc[(game, victim)])
         target = curves[(curves["game"] == game) & (curves["victim"] == victim)]
+        if not len(target):
+            ax.text(0.5, 0.5, "no attack runs yet", ha="center", transform=ax.transAxes)
         for attack, sel in target.groupby("attack"):
             stats, seeds = seed_mean_curve(sel), sel["seed"].nunique()
             label = f"{attack} (mean of {seeds} seeds)" if seeds > 1 else f"{attack} (1 seed)"
