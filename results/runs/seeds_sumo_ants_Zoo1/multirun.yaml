@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/results/runs/seeds_sumo_ants_Zoo1
+    dir: results/runs/seeds_sumo_ants_Zoo1
     subdir: ${hydra.job.override_dirname}
   launcher:
     _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
@@ -113,21 +113,21 @@ hydra:
   output_subdir: null
   overrides:
     hydra:
-    - hydra.sweep.dir=/work/main/results/runs/seeds_sumo_ants_Zoo1
+    - hydra.sweep.dir=results/runs/seeds_sumo_ants_Zoo1
     - hydra.mode=MULTIRUN
     task:
     - +experiment=attack_sumo_ants
     - +sweep=seeds
     - attack.shaping=dense_anneal
     - env.num_envs=128
-    - seed=0
-    - ppo.collector.total_frames=20000000
+    - seed=0,1,2
+    - ppo.collector.total_frames=5000000
     - progress=false
     - zoo.root=/work/shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=0
+    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=0,1,2
     id: ???
     num: ???
     config_name: config
@@ -157,12 +157,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/train2
+    cwd: /work/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/train2/conf
+    - path: /work/wt/conf
       schema: file
       provider: main
     - path: ''
@@ -213,7 +213,7 @@ wandb:
   entity: null
 ppo:
   collector:
-    total_frames: 20000000
+    total_frames: 5000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99

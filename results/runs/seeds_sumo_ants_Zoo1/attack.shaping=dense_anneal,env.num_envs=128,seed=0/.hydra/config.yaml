@@ -26,7 +26,7 @@ wandb:
   entity: null
 ppo:
   collector:
-    total_frames: 20000000
+    total_frames: 5000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99

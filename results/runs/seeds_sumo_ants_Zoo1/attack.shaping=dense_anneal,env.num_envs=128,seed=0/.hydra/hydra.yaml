@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/results/runs/seeds_sumo_ants_Zoo1
+    dir: results/runs/seeds_sumo_ants_Zoo1
     subdir: ${hydra.job.override_dirname}
   launcher:
     _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
@@ -113,7 +113,7 @@ hydra:
   output_subdir: null
   overrides:
     hydra:
-    - hydra.sweep.dir=/work/main/results/runs/seeds_sumo_ants_Zoo1
+    - hydra.sweep.dir=results/runs/seeds_sumo_ants_Zoo1
     - hydra.mode=MULTIRUN
     task:
     - seed=0
@@ -121,7 +121,7 @@ hydra:
     - +sweep=seeds
     - attack.shaping=dense_anneal
     - env.num_envs=128
-    - ppo.collector.total_frames=20000000
+    - ppo.collector.total_frames=5000000
     - progress=False
     - zoo.root=/work/shared/agent-zoo
   job:
@@ -157,12 +157,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/train2
+    cwd: /work/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/train2/conf
+    - path: /work/wt/conf
       schema: file
       provider: main
     - path: ''
