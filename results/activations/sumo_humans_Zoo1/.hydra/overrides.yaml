@@ -1,0 +1,6 @@
+- +experiment=activations
+- env=sumo_humans
+- opponents=[Rand,Zero,Adv1]
+- gmm.components=[5,10,20,40]
+- zoo.root=/work/shared/agent-zoo
+- progress=false
