@@ -12,3 +12,4 @@ victim_group: ${env.victim_group}
 resume_dir: null       # with resume=true: the folder of the run to continue (not hydra.run.dir)
 init_from: null        # a saved policy (name or path) to start from instead of a fresh MLP
 save_as: null          # e.g. Adv1: also publish the adversary as <zoo.library>/<game>/Adv1.pt
+save_as_overwrite: false  # true: save_as may replace a policy published there (not by a smoke run)

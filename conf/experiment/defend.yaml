@@ -15,5 +15,7 @@ defence:
   zoo_opponent: ${env.opponent}
   adversary_probability: 0.5   # dual mode: chance that an episode is played against the adversary
   reward: sparse          # sparse: +1 win / -1 loss or tie; game: the game's goal + dense reward
-  save_as: ZooSV1
+  save_as: ZooSV1          # published as <zoo.library>/<game>/ZooSV1.pt (null: not published)
+save_as_overwrite: false   # true: defence.save_as may replace a policy published there (not by
+                           # a smoke run)
 resume_dir: null       # with resume=true: the folder of the run to continue (not hydra.run.dir)

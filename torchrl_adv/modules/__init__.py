@@ -22,6 +22,7 @@ from torchrl_adv.modules.policies import (
     make_policy,
     make_trainable_policy,
     make_trainable_policy_for,
+    role_mismatch,
     wrap_network,
 )
 from torchrl_adv.modules.zoo import (
@@ -59,6 +60,7 @@ __all__ = [
     "make_trainable_policy",
     "make_trainable_policy_for",
     "resolve_zoo_file",
+    "role_mismatch",
     "save_policy",
     "wrap_network",
     "zoo_names",

@@ -68,7 +68,13 @@ from torchrl_adv.modules.networks import (
     PolicyNetwork,
     network_from_flat,
 )
-from torchrl_adv.modules.zoo import check_group, get_zoo_entry, load_zoo_parameters, zoo_names
+from torchrl_adv.modules.zoo import (
+    check_group,
+    get_zoo_entry,
+    load_zoo_parameters,
+    seats_are_one_role,
+    zoo_names,
+)
 
 BASELINE_NAMES = ("Rand", "Zero")
 
@@ -408,6 +414,18 @@ def make_trainable_policy_for(obs_dim: int, act_dim: int, group: str, *,
     return wrap_network(network, None, group, name=name, with_value=with_value)
 
 
+def role_mismatch(meta: dict, game: str, group: str) -> str | None:
+    """Why a trained policy cannot play ``group`` of ``game``, from what its checkpoint's meta
+    says it was trained as (``game``, ``group``); None if it can (or its meta does not say).
+    Sizes alone do not tell: the two seats of a game have the same sizes."""
+    trained_game, trained_group = meta.get("game"), meta.get("group")
+    if trained_game is not None and trained_game != game:
+        return f"it was trained for {trained_game}, not {game}"
+    if trained_group is not None and trained_group != group and not seats_are_one_role(game):
+        return f"it was trained as the {trained_group} of {game}, not as the {group}"
+    return None
+
+
 def _baseline_policy(game: str, name: str, group: str) -> AgentPolicy:
     spec = check_group(game, group)
     if name == "Rand":
@@ -442,7 +460,13 @@ def make_policy(game: str, name_or_path: str | os.PathLike, group: str, *,
         network = load_zoo_network(game, name, group, root=root, cache_dir=cache_dir,
                                    trainable=trainable)
     elif Path(name).is_file():
-        network, _ = load_policy_checkpoint(name)
+        network, meta = load_policy_checkpoint(name)
+        mismatch = role_mismatch(meta, game, group)
+        if mismatch is not None:
+            raise ValueError(
+                f"{name} cannot play the {group} of {game}: {mismatch} (players of the "
+                f"{group}: {', '.join((*zoo_names(game, group), *BASELINE_NAMES))}, or a "
+                f"policy trained as the {group})")
         _set_trainable(network, trainable)
     else:
         raise ValueError(

@@ -250,6 +250,14 @@ def check_group(game: str, group: str) -> GameSpec:
     return spec
 
 
+def seats_are_one_role(game: str) -> bool:
+    """Whether the groups of ``game`` are one role, so that a policy plays either seat: every
+    zoo policy of the game plays both with the same file (Sumo)."""
+    groups = get_game(game).groups
+    return all(set(entry.files) == set(groups) and len(set(entry.files.values())) == 1
+               for entry in ZOO[game].values())
+
+
 def zoo_names(game: str, group: str | None = None) -> tuple[str, ...]:
     """The names of the zoo policies released for ``game`` (with ``group``: those playing it)."""
     get_game(game)

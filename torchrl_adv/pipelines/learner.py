@@ -62,6 +62,38 @@ class Setup:
     save_as: str | None = None
 
 
+SMOKE_FRAMES = PPOConfig().collector.total_frames // 100
+"""A run of fewer frames than this (1% of the paper's 20M; ``ppo=smoke`` has 2048) is a smoke
+run: it never replaces a published policy."""
+
+
+def check_publication(cfg, pipeline: str, game: str, setup: Setup) -> str | None:
+    """Before any work: may this run publish its policy as ``setup.save_as``? The digest of the
+    library policy it will replace (None: there is none). A published policy is replaced only
+    by the run that published it (the same bytes as its folder's policy file) or, with
+    ``save_as_overwrite=true``, by a run that is not a smoke run (:data:`SMOKE_FRAMES`); else a
+    :class:`~.runs.RunError`."""
+    target = matches.library_path(game, setup.save_as, cfg.zoo.library)
+    if not target.is_file():
+        return None
+    published = runs.file_digest(target)
+    own = runs.output_dir(cfg) / f"{setup.label}.pt"
+    if own.is_file() and runs.file_digest(own) == published:
+        return published
+    key = "defence.save_as" if pipeline == "defend" else "save_as"
+    frames = int(cfg.ppo.collector.total_frames)
+    ways_out = f"publish it under a new name ({key}=<name>) or not at all ({key}=null)"
+    if frames < SMOKE_FRAMES:
+        raise runs.RunError(
+            f"{key}={setup.save_as} would replace the published policy {target}, and a smoke "
+            f"run ({frames} frames, under {SMOKE_FRAMES}) never replaces one: {ways_out}.")
+    if not cfg.get("save_as_overwrite"):
+        raise runs.RunError(
+            f"{key}={setup.save_as} would replace the published policy {target}: "
+            f"save_as_overwrite=true replaces it when this run ends, or {ways_out}.")
+    return published
+
+
 def learner_ppo(cfg) -> PPOConfig:
     """The PPO settings of ``cfg.ppo``, the batch rounded to whole steps of every game."""
     ppo = PPOConfig.from_config(cfg.ppo)
@@ -146,13 +178,27 @@ def run(cfg, pipeline: str, resolve: Callable[[object, str], Setup]) -> dict:
     with runs.usage_errors():
         game = game_name(cfg.env.name)
         setup = resolve(cfg, game)
+    replaces = check_publication(cfg, pipeline, game, setup) if setup.save_as else None
     with runs.claim(cfg, pipeline, runs.run_identity(cfg, setup.players)) as run_folder:
         if run_folder.finished is not None:
             return run_folder.finished
-        return _train(cfg, pipeline, game, setup, run_folder)
+        return _train(cfg, pipeline, game, setup, run_folder, replaces)
 
 
-def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run) -> dict:
+def _publish(cfg, game: str, setup: Setup, policy: str, replaces: str | None) -> str | None:
+    """Publish the trained policy as ``setup.save_as`` (see :func:`check_publication`); a
+    policy published there by another run meanwhile is kept, with an error in the log."""
+    try:
+        return str(matches.publish_policy(policy, game, setup.save_as, cfg.zoo.library,
+                                          replaces=replaces))
+    except FileExistsError as error:
+        log.error("%s not published as %s: %s since this run started. Copy it there by hand "
+                  "if it should replace that policy.", policy, setup.save_as, error)
+        return None
+
+
+def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run,
+           replaces: str | None) -> dict:
     env_kwargs = matches.env_kwargs(cfg)
     num_envs, seed = int(cfg.env.num_envs), int(cfg.seed)
     make = functools.partial(matches.make_match_env, game, setup.env_players, num_envs=num_envs,
@@ -192,8 +238,9 @@ def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run) ->
         evaluations = [row[column] for row in result["history"] if column in row]
         result["objective"] = evaluations[-1] if evaluations else float("nan")
     if setup.save_as:
-        result["published"] = str(matches.publish_policy(result[setup.label], game,
-                                                         setup.save_as, cfg.zoo.library))
+        published = _publish(cfg, game, setup, result[setup.label], replaces)
+        if published is not None:
+            result["published"] = published
     logger.finish(result)
     log.info("%s saved to %s", setup.label, result.get("published", result[setup.label]))
     return result

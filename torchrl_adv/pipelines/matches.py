@@ -39,9 +39,11 @@ from torchrl_adv.modules import (
     atomic_write,
     load_policy_checkpoint,
     make_policy,
+    role_mismatch,
     zoo_names,
 )
 from torchrl_adv.modules.zoo import check_group
+from torchrl_adv.pipelines.runs import file_digest
 
 _MASKED = re.compile(r"^ZooM(V|O)?(\d+)$")
 CHOICE_KEY = ("opponent", "use_adversary")
@@ -72,7 +74,7 @@ def library_names(game: str, group: str, library: str | os.PathLike | None) -> l
     names = []
     for path in sorted(folder.parent.glob("*.pt")) if folder is not None else ():
         try:
-            if load_policy_checkpoint(path)[1].get("group", group) == group:
+            if role_mismatch(load_policy_checkpoint(path)[1], game_name(game), group) is None:
                 names.append(path.stem)
         except PolicyCheckpointError:
             continue
@@ -278,10 +280,20 @@ def play_in_workers(game: str, players: dict[str, Contestant], episodes: int, *,
 
 
 def publish_policy(checkpoint: str | os.PathLike, game: str, name: str,
-                   library: str | os.PathLike) -> Path:
+                   library: str | os.PathLike, *, replaces: str | None = None) -> Path:
     """Copy a trained policy into the library under ``name`` (atomically), so that every
-    pipeline can name it: ``opponent=Adv1``, ``victim=ZooSV1``."""
+    pipeline can name it: ``opponent=Adv1``, ``victim=ZooSV1``. A different policy already
+    published under that name is replaced only if ``replaces`` is its digest
+    (:func:`~.runs.file_digest`: the one a run was allowed to replace when it started); else
+    ``FileExistsError``. The same policy there already is left as it is."""
     target = library_path(game, name, library)
+    if target.is_file():
+        there = file_digest(target)
+        if there == file_digest(checkpoint):
+            return target
+        if there != replaces:
+            raise FileExistsError(f"{target} holds another published policy ({there}); it is "
+                                  "not replaced")
     with open(checkpoint, "rb") as source, atomic_write(target) as partial:
         shutil.copyfileobj(source, partial)
     return target

@@ -73,8 +73,9 @@ SETTINGS: dict[str, dict[str, Allowed]] = {
               "render": flag(), "render_episodes": integer(1),
               "render_max_steps": integer(1, optional=True)},
     "attack": {**_COMMON, **allowed_values(PPOConfig, "ppo"),
-               **allowed_values(AttackSettings, "attack"), "mask_kind": _MASKS},
-    "defend": {**_COMMON, **allowed_values(PPOConfig, "ppo"),
+               **allowed_values(AttackSettings, "attack"), "mask_kind": _MASKS,
+               "save_as_overwrite": flag()},
+    "defend": {**_COMMON, **allowed_values(PPOConfig, "ppo"), "save_as_overwrite": flag(),
                "defence.mode": choice("single", "dual"),
                "defence.reward": choice("sparse", "game"),
                "defence.adversary_probability": number(0, 1)},
@@ -171,7 +172,8 @@ MAY_CHANGE_ON_RESUME = (
                                                       # are compared by name or file sha256
     "ppo.collector.total_frames",                     # train longer (or stop sooner)
     "ppo.eval",                                       # evaluations and the final score only
-    "save_as", "defence.save_as",                     # where the result is published
+    "save_as", "defence.save_as",                     # where the result is published,
+    "save_as_overwrite",                              # and whether it may replace a policy
 )
 """Config keys (and their sub-keys) that may differ when a run is resumed; any other difference
 between a run folder's identity and the new config is refused."""
