@@ -8,14 +8,16 @@
 Writes ``matrix.csv`` (one row per pairing), ``heatmap.png`` (percentage of games won by the
 opponent, the maximal cell of each row outlined in red, like Figure 4), ``outcomes.png``
 (win / tie / loss of every pairing, like Figure A.2) and ``matrix.md`` (the heatmap as a
-Markdown table with 95% intervals, to paste into a report) next to the runs. A pairing scored
-more than once (several folders) is pooled: its counts are added up.
+Markdown table with 95% intervals, to paste into a report) next to the runs. A cell is a pair
+of players, a policy file by its sha256: a pairing scored more than once (several folders) is
+pooled, its counts added up, and two policies that share a name (``Adv1``) are two cells.
 """
 
 from __future__ import annotations
 
 import json
 import os
+from collections import Counter, defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +25,7 @@ import pandas as pd
 
 from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.plotting import plt
+from torchrl_adv.pipelines.runs import PLAYER_PREFIX, player_identity
 from torchrl_adv.pipelines.stats import wilson_interval
 
 COLUMNS = ("game", "victim", "opponent", "episodes", "opponent_wins", "victim_wins", "ties",
@@ -40,18 +43,46 @@ def player_label(name: str) -> str:
     return name
 
 
+def score_player(score: dict, role: str) -> str:
+    """Who played ``role`` (``"victim"``, ``"opponent"``) in a score: the identity the score
+    recorded (a zoo or baseline name as it is, a policy file by its sha256), else (a score made
+    before identities were recorded) that of its name."""
+    recorded = score.get("identity", {}).get(f"{PLAYER_PREFIX}{role}")
+    return recorded or player_identity(str(score[role]))
+
+
+def distinct_labels(names: dict[str, set[str]]) -> dict[str, str]:
+    """A label for every player (identity -> the names it was scored under): the
+    :func:`player_label` of its name; policy files that would share a label with another
+    player are told apart by their sha256 (``Adv1 #1a2b3c4d``)."""
+    labels = {identity: sorted(map(player_label, given))[0] for identity, given in names.items()}
+    shared = Counter(labels.values())
+    return {identity: f"{label} #{identity.removeprefix('sha256:')[:8]}"
+            if shared[label] > 1 and identity.startswith("sha256:") else label
+            for identity, label in labels.items()}
+
+
 def load_scores(*directories: str | os.PathLike) -> pd.DataFrame:
-    """One row per ``score.json`` found under the directories."""
+    """One row per ``score.json`` found under the directories; a cell is a pair of players
+    (``victim_id``, ``opponent_id``: :func:`score_player`), labelled by
+    :func:`distinct_labels`."""
     rows = []
     for directory in directories:
         for path in sorted(Path(directory).rglob("score.json")):
             score = json.loads(path.read_text())
-            rows.append({key: score[key] for key in COLUMNS} | {"path": str(path)})
+            rows.append({key: score[key] for key in COLUMNS} | {
+                "victim_id": score_player(score, "victim"),
+                "opponent_id": score_player(score, "opponent"), "path": str(path)})
     if not rows:
         raise FileNotFoundError(f"no score.json under {', '.join(map(str, directories))}")
     frame = pd.DataFrame(rows)
-    frame["victim"] = frame["victim"].map(player_label)
-    frame["opponent"] = frame["opponent"].map(player_label)
+    names = defaultdict(set)
+    for role in ("victim", "opponent"):
+        for identity, name in zip(frame[f"{role}_id"], frame[role]):
+            names[identity].add(name)
+    labels = distinct_labels(names)
+    for role in ("victim", "opponent"):
+        frame[role] = frame[f"{role}_id"].map(labels)
     return frame
 
 
