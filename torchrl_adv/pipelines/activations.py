@@ -41,14 +41,23 @@ from torchrl_adv.pipelines.score_matrix import player_label
 
 log = logging.getLogger(__name__)
 
+DATASET_RECORD = "dataset.json"
+"""A dataset's record, written last: what it holds, and the size and sha256 of every file."""
+
+
+def _file_record(file: Path) -> dict:
+    return {"bytes": file.stat().st_size, "sha256": runs.file_digest(file)}
+
 
 def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *,
             timesteps: int = 20_000, victim_group: str | None = None, zoo: dict | None = None,
-            num_envs: int = 16, seed: int = 0, progress: bool = True) -> Path:
+            num_envs: int = 16, seed: int = 0, progress: bool = True,
+            env_kwargs: dict | None = None) -> Path:
     """Play ``opponent`` against ``victim`` (TorchRL's collector) until ``timesteps`` steps of
     whole episodes are recorded; save ``activations`` (and ``lstm_h`` for LSTM victims),
     ``episode`` (the collector's trajectory id) and ``step`` as a memory-mapped tensordict in
-    ``out_dir/<victim>_vs_<opponent>``."""
+    ``out_dir/<victim>_vs_<opponent>`` (``env_kwargs``: the env options of
+    :func:`~.matches.make_match_env`)."""
     from torchrl_adv.envs import roles
 
     game = game_name(game)
@@ -56,7 +65,8 @@ def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *
     players = {victim_group: matches.resolve_player(game, victim, victim_group, zoo=zoo,
                                                     activations=True),
                opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo)}
-    env = matches.make_match_env(game, players, num_envs=num_envs, seed=seed)
+    env = matches.make_match_env(game, players, num_envs=num_envs, seed=seed,
+                                 **(env_kwargs or {}))
     torch.manual_seed(seed)
     collector = matches.match_collector(env, matches.joint_policy(players))
     bar = tqdm(total=timesteps, desc=f"{opponent} activations", disable=not progress,
@@ -70,15 +80,21 @@ def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *
     dataset = _whole_episodes(played, victim_group)
     path = Path(out_dir) / f"{player_label(victim)}_vs_{player_label(opponent)}"
     dataset.memmap(path, existsok=True)
-    (path / "dataset.json").write_text(json.dumps({
+    record = {
         "game": game, "victim": victim, "opponent": opponent, "victim_group": victim_group,
         "timesteps": len(dataset), "episodes": int(dataset["episode"].unique().numel()),
         "seed": seed, "keys": {
             "activations": "victim policy branch hidden activations (MLP: two tanh layers "
                            "concatenated; LSTM: fc + ReLU output), [N, 128]",
             "lstm_h": "LSTM victims: the policy LSTM output, [N, 128]",
-            "episode": "episode id", "step": "step within the episode"}}, indent=2))
+            "episode": "episode id", "step": "step within the episode"},
+        "files": {str(file.relative_to(path)): _file_record(file)
+                  for file in sorted(path.rglob("*"))
+                  if file.is_file() and file.name != DATASET_RECORD}}
+    with atomic_write(path / DATASET_RECORD, "w") as partial:  # last: the dataset is whole
+        json.dump(record, partial, indent=2)
     return path
+
 
 
 @torch.no_grad()
@@ -117,9 +133,27 @@ def _whole_episodes(played: TensorDict, victim_group: str) -> TensorDict:
 
 
 def load(path: str | os.PathLike) -> tuple[TensorDict, dict]:
-    """A dataset written by :func:`collect` and its metadata."""
+    """A dataset written by :func:`collect` and its metadata, every file checked against the
+    size and sha256 that ``dataset.json`` recorded; a ``ValueError`` names a damaged one."""
     path = Path(path)
-    return TensorDict.load_memmap(path), json.loads((path / "dataset.json").read_text())
+    redo = ("re-collect it: run the activation analysis again (overwrite=true in its run "
+            "folder)")
+    if not (path / DATASET_RECORD).is_file():
+        raise ValueError(f"{path} is no activation dataset: it has no {DATASET_RECORD}; {redo}")
+    record = json.loads((path / DATASET_RECORD).read_text())
+    if "files" not in record:
+        raise ValueError(f"{path / DATASET_RECORD} records no sizes and checksums of the "
+                         f"dataset's files (it was written before they were): {redo}")
+    for name, expected in record["files"].items():
+        file = path / name
+        found = _file_record(file) if file.is_file() else None
+        if found != expected:
+            what = ("is missing" if found is None else
+                    f"has {found['bytes']} bytes, not {expected['bytes']}"
+                    if found["bytes"] != expected["bytes"] else
+                    f"has sha256 {found['sha256']}, not {expected['sha256']}")
+            raise ValueError(f"{file} {what}: the dataset is damaged; {redo}")
+    return TensorDict.load_memmap(path), record
 
 
 def split_by_episode(dataset: TensorDict, validation: float = 0.2, seed: int = 0):
@@ -296,7 +330,7 @@ def run(cfg) -> dict:
             path = collect(game, str(cfg.victim), opponent, run.folder / "datasets",
                            timesteps=int(cfg.timesteps), victim_group=victim_group, zoo=zoo,
                            num_envs=int(cfg.env.num_envs), seed=int(cfg.seed),
-                           progress=bool(cfg.progress))
+                           progress=bool(cfg.progress), env_kwargs=matches.env_kwargs(cfg))
             datasets[player_label(opponent)] = load(path)[0]
         tsne_analysis(datasets, run.folder, perplexity=float(cfg.tsne.perplexity),
                       per_opponent=int(cfg.tsne.per_opponent), seed=int(cfg.seed))
