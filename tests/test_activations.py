@@ -90,3 +90,19 @@ def test_activation_experiment_writes_figures(tmp_path, zoo_root):
     assert set(density["opponents"]) == {"ZooO1 (train)", "ZooO1 (validation)", "Zero"}
     for name in ("density.png", "tsne.png", "tsne_by_opponent.png"):
         assert (out / name).exists()
+
+
+def test_a_damaged_dataset_is_refused_on_load(zoo, tmp_path):
+    path = activations.collect("ysnp", "ZooV1", "Zero", tmp_path, timesteps=30, zoo=zoo,
+                               num_envs=2, progress=False)
+    dataset, meta = activations.load(path)
+    assert len(dataset) == meta["timesteps"]
+    data = path / "activations.memmap"
+    whole = data.read_bytes()
+    data.write_bytes(whole[:len(whole) // 2])  # truncated
+    with pytest.raises(ValueError, match=r"activations.memmap has \d+ bytes, not \d+: the "
+                                         "dataset is damaged; re-collect it"):
+        activations.load(path)
+    data.write_bytes(bytes([whole[0] ^ 1]) + whole[1:])  # one bit flipped
+    with pytest.raises(ValueError, match="activations.memmap has sha256 .*re-collect"):
+        activations.load(path)

@@ -34,7 +34,7 @@ from torchrl_adv.modules import (
     make_trainable_policy,
     save_policy,
 )
-from torchrl_adv.pipelines import activations, attack, defend, matches, runs, score, video
+from torchrl_adv.pipelines import activations, attack, defend, learner, matches, runs, score, video
 from torchrl_adv.pipelines.runs import RunError
 
 SMOKE = ["+experiment=attack_ysnp", "ppo=smoke", "ppo.collector.total_frames=256",
@@ -560,3 +560,91 @@ def test_a_launchers_own_sigterm_handler_is_kept():
     finally:
         signal.signal(signal.SIGTERM, before)
         sys.path.remove(str(REPO))
+
+
+# ---- issue 42: no published policy lost, no silently wrong result ----------------------------
+PUBLISHING = {"attack": [*SMOKE, "save_as=Adv1"], "defend": SMALL["defend"]}
+PUBLISHED_NAME = {"attack": ("Adv1", "blocker"), "defend": ("ZooSV1", "runner")}
+
+
+@pytest.mark.parametrize("pipeline", ["attack", "defend"])
+def test_a_run_never_replaces_a_published_policy_unless_asked(pipeline, tmp_path, zoo_root,
+                                                              monkeypatch):
+    name, group = PUBLISHED_NAME[pipeline]
+    library = tmp_path / "library"
+    published = save_policy(library / "you_shall_not_pass" / f"{name}.pt",
+                            make_trainable_policy("you_shall_not_pass", group).network,
+                            {"game": "you_shall_not_pass", "group": group})
+    before = published.read_bytes()
+    folder = tmp_path / "run"
+    # A smoke run never replaces it, not even when asked; nothing is trained.
+    for asked in ([], ["save_as_overwrite=true"]):
+        with pytest.raises(RunError, match="smoke run .* never replaces"):
+            hydra_run([*PUBLISHING[pipeline], *asked], folder, zoo_root)
+    # A longer run replaces it only with save_as_overwrite=true.
+    monkeypatch.setattr(learner, "SMOKE_FRAMES", 1)
+    with pytest.raises(RunError, match=f"would replace the published policy .*{name}.pt: "
+                                       "save_as_overwrite=true replaces it"):
+        hydra_run(PUBLISHING[pipeline], folder, zoo_root)
+    assert published.read_bytes() == before and fingerprint(folder) == {}
+    result = hydra_run([*PUBLISHING[pipeline], "save_as_overwrite=true"], folder, zoo_root)
+    assert result["published"] == str(published) and published.read_bytes() != before
+
+
+def test_a_policy_published_meanwhile_by_another_run_is_kept(tmp_path):
+    library, game = tmp_path / "library", "you_shall_not_pass"
+    mine, theirs = (save_policy(tmp_path / f"{who}.pt",
+                                make_trainable_policy(game, "blocker").network)
+                    for who in ("mine", "theirs"))
+    target = matches.publish_policy(theirs, game, "Adv1", library)  # published while I trained
+    with pytest.raises(FileExistsError, match="holds another published policy"):
+        matches.publish_policy(mine, game, "Adv1", library)  # I started when there was none
+    assert target.read_bytes() == theirs.read_bytes()
+    assert matches.publish_policy(theirs, game, "Adv1", library) == target  # the same: no-op
+    matches.publish_policy(mine, game, "Adv1", library, replaces=runs.file_digest(theirs))
+    assert target.read_bytes() == mine.read_bytes()
+
+
+def test_a_policy_is_refused_for_a_seat_it_was_not_trained_for(tmp_path, zoo, zoo_root):
+    # The published Kick-and-Defend adversary was trained as the keeper; both seats have 384
+    # observations and 17 actions, so only its record tells.
+    folder = tmp_path / "run"
+    with pytest.raises(RunError, match="Adv1.pt cannot play the kicker of kick_and_defend: it "
+                                       "was trained as the keeper"):
+        hydra_run([*SMALL["score"], "env=kad", "victim=Adv1", f"zoo.library={REPO / 'policies'}"],
+                  folder, zoo_root)
+    assert fingerprint(folder) == {}
+    # Another game with the same sizes (You Shall Not Pass and Run to Goal: 380 / 17).
+    blocker = REPO / "policies" / "you_shall_not_pass" / "Adv1.pt"
+    with pytest.raises(ValueError, match="trained for you_shall_not_pass, not run_to_goal"):
+        matches.resolve_player("rtg_humans", str(blocker), "player_1", zoo=zoo)
+    # Sumo's seats are one role: the zoo plays both with one file, and so may a trained player.
+    sumo = REPO / "policies" / "sumo_humans" / "Adv1.pt"
+    assert load_policy_checkpoint(sumo)[1]["group"] == "player_1"
+    assert matches.resolve_player("sumo_humans", str(sumo), "player_0", zoo=zoo).policy.network
+
+
+ENV_OPTIONS = ["env.game.episode_limit=7", "env.backend=loop"]
+EVERY_PIPELINE = {
+    "attack": SMOKE, "defend": SMALL["defend"], "score": SMALL["score"],
+    "score matrix": ["+experiment=score_matrix_ysnp", *SMALL["score"][1:], "opponent=Zero"],
+    "activations": SMALL["activations"],
+    "video": [*SMALL["score"], "episodes=1", "render=true", "render_episodes=1",
+              "render_max_steps=2"]}
+
+
+@pytest.mark.parametrize("pipeline", list(EVERY_PIPELINE))
+def test_env_options_reach_every_pipelines_env(pipeline, tmp_path, zoo_root, monkeypatch):
+    built = []
+
+    def make_env(game, **kwargs):
+        built.append(kwargs)
+        return original(game, **kwargs)
+
+    original = matches.make_env
+    monkeypatch.setattr(matches, "make_env", make_env)
+    hydra_run([*EVERY_PIPELINE[pipeline], *ENV_OPTIONS], tmp_path / "run", zoo_root)
+    if pipeline == "video":
+        built = [kwargs for kwargs in built if kwargs["num_envs"] == 1]
+    assert built and all(kwargs["episode_limit"] == 7 and kwargs["backend"] == "loop"
+                         for kwargs in built)

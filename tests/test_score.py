@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -17,7 +18,13 @@ from torchrl_adv.modules import make_trainable_policy, save_policy
 from torchrl_adv.pipelines import matches, stats
 from torchrl_adv.envs import roles
 from torchrl_adv.pipelines.score import score_pairing, summarize
-from torchrl_adv.pipelines.score_matrix import markdown, pooled, row_maxima, win_table
+from torchrl_adv.pipelines.score_matrix import (
+    load_scores,
+    markdown,
+    pooled,
+    row_maxima,
+    win_table,
+)
 
 
 def test_wilson_interval_and_standard_error():
@@ -187,3 +194,69 @@ def test_matrix_multirun_writes_the_papers_figures(tmp_path, zoo_root):
     assert sorted(matrix["victim"]) == ["ZooMV1", "ZooV1"] and (matrix["episodes"] == 2).all()
     assert (sweep / "heatmap.png").stat().st_size > 0 and (sweep / "outcomes.png").exists()
     assert "| ZooMV1 |" in (sweep / "matrix.md").read_text()
+
+
+def write_score(folder, victim, opponent, opponent_wins, episodes=4, opponent_id=None):
+    """A score.json as the score pipeline writes it (``opponent_id``: its recorded identity)."""
+    folder.mkdir(parents=True)
+    counts = {"episodes": episodes, "opponent_wins": opponent_wins,
+              "victim_wins": episodes - opponent_wins, "ties": 0}
+    score = {"game": "you_shall_not_pass", "victim": victim, "opponent": opponent, **counts,
+             "opponent_win_rate": opponent_wins / episodes,
+             "victim_win_rate": 1 - opponent_wins / episodes, "tie_rate": 0.0,
+             "opponent_win_ci95": [0, 1], "mean_episode_length": 100.0,
+             "identity": {"player:victim": victim,
+                          "player:opponent": opponent_id or opponent}}
+    (folder / "score.json").write_text(json.dumps(score))
+
+
+def test_two_policies_with_one_name_are_two_cells_and_one_policy_is_one(tmp_path):
+    write_score(tmp_path / "0", "ZooV1", "Adv1", 4, opponent_id="sha256:1111aaaa2222bbbb")
+    write_score(tmp_path / "1", "ZooV1", "/some/other/Adv1.pt", 1,
+                opponent_id="sha256:3333cccc4444dddd")
+    write_score(tmp_path / "2", "ZooV1", "copy/Adv1.pt", 2, opponent_id="sha256:1111aaaa2222bbbb")
+    write_score(tmp_path / "3", "ZooV1", "Zero", 0)
+    cells = pooled(load_scores(tmp_path)).set_index("opponent")
+    assert cells.loc["Adv1 #1111aaaa", "episodes"] == 8  # one policy, scored twice: pooled
+    assert cells.loc["Adv1 #1111aaaa", "opponent_wins"] == 6
+    assert cells.loc["Adv1 #3333cccc", "episodes"] == 4  # another policy of the same name
+    assert cells.loc["Zero", "episodes"] == 4
+
+
+@pytest.fixture(scope="module")
+def scored_matrix(tmp_path_factory, zoo_root):
+    """A finished matrix sweep: ZooV1 against Zero and Rand, 2 episodes each."""
+    sweep = tmp_path_factory.mktemp("matrix") / "sweep"
+    assert matrix_sweep(sweep, zoo_root, "opponent=Zero,Rand", "episodes=2").returncode == 0
+    return sweep
+
+
+def matrix_sweep(sweep, zoo_root, *overrides):
+    return subprocess.run([sys.executable, "run.py", "-m", "+experiment=score_matrix_ysnp",
+                           "victim=ZooV1", "env.num_envs=2", "env.num_workers=1",
+                           "progress=false", f"zoo.root={zoo_root}", f"hydra.sweep.dir={sweep}",
+                           *overrides], cwd=REPO, capture_output=True, text=True, check=False)
+
+
+def files(folder):
+    """Every file under ``folder`` (the logs aside: every start appends) by content and mtime."""
+    return {str(p.relative_to(folder)): (p.read_bytes(), p.stat().st_mtime_ns)
+            for p in sorted(folder.rglob("*")) if p.is_file() and p.suffix != ".log"}
+
+
+def test_a_refused_matrix_resume_changes_nothing(scored_matrix, zoo_root, tmp_path):
+    sweep = tmp_path / "sweep"
+    shutil.copytree(scored_matrix, sweep)
+    before = files(sweep)
+    refused = matrix_sweep(sweep, zoo_root, "opponent=Zero,Rand", "episodes=3", "resume=true")
+    assert refused.returncode == 1 and "episodes: 2 -> 3" in refused.stderr
+    assert files(sweep) == before  # multirun.yaml included
+
+
+def test_a_resumed_matrix_merges_only_its_own_sweep(scored_matrix, zoo_root, tmp_path):
+    sweep = tmp_path / "sweep"
+    shutil.copytree(scored_matrix, sweep)
+    resumed = matrix_sweep(sweep, zoo_root, "opponent=Zero", "episodes=2", "resume=true")
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert pd.read_csv(sweep / "matrix.csv")["opponent"].tolist() == ["Zero"]
+    assert f"left out of the merge, as not of this sweep: {sweep / '1'}" in resumed.stdout
