@@ -56,15 +56,17 @@ def _files(folder: Path) -> dict[str, tuple[int, int]]:
 
 
 class MergeOnMultirunEnd(Callback):
-    """Hydra callback: call :attr:`merge` on the job folders of the sweep (those of earlier,
-    larger sweeps in the same folder left out, and named) once all jobs are done. Runs that
-    cannot be merged are reported, not raised: the jobs' own results are already saved.
+    """Hydra callback: call :attr:`merge` on the sweep folder once all jobs are done (with
+    :attr:`this_sweep_only`, on the job folders of this sweep alone: those of earlier sweeps in
+    the same folder are left out, and named). Runs that cannot be merged are reported, not
+    raised: the jobs' own results are already saved.
 
     A multirun that ends before its end without any job changing a file (its jobs refused,
     say ``resume=true`` with another config) leaves the sweep folder as it was: Hydra's
     ``multirun.yaml``, rewritten when the sweep starts, is put back."""
 
     merge = None  # set by subclasses: staticmethod(merge function)
+    this_sweep_only = False
 
     def on_multirun_start(self, config, **kwargs) -> None:
         sweep = Path(config.hydra.sweep.dir)
@@ -85,7 +87,7 @@ class MergeOnMultirunEnd(Callback):
     def on_multirun_end(self, config, **kwargs) -> None:
         self._ended = True
         sweep = Path(config.hydra.sweep.dir)
-        folders = sweep_job_folders(config)
+        folders = sweep_job_folders(config) if self.this_sweep_only else None
         try:
             if folders is None:
                 self.merge(sweep)

@@ -214,9 +214,11 @@ def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = N
 
 
 class MergeScores(MergeOnMultirunEnd):
-    """Hydra callback: merge the multirun's results once all its jobs are done."""
+    """Hydra callback: merge the scores of the multirun's jobs once all are done (the matrix
+    is the sweep that was run: a job folder of an earlier, larger sweep is left out)."""
 
     merge = staticmethod(merge)
+    this_sweep_only = True
 
 
 def main() -> None:
