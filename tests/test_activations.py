@@ -106,3 +106,17 @@ def test_a_damaged_dataset_is_refused_on_load(zoo, tmp_path):
     data.write_bytes(bytes([whole[0] ^ 1]) + whole[1:])  # one bit flipped
     with pytest.raises(ValueError, match="activations.memmap has sha256 .*re-collect"):
         activations.load(path)
+
+
+def test_two_opponents_that_would_share_a_dataset_are_refused(tmp_path, zoo_root):
+    blocker = REPO / "policies" / "you_shall_not_pass" / "Adv1.pt"
+    other = tmp_path / "other" / "Adv1.pt"
+    other.parent.mkdir()
+    other.write_bytes(blocker.read_bytes())
+    out = tmp_path / "run"
+    result = subprocess.run([sys.executable, "run.py", "+experiment=activations", "env=ysnp",
+                             f"opponents=[{blocker},{other}]", f"zoo.root={zoo_root}",
+                             f"hydra.run.dir={out}"], cwd=REPO, capture_output=True, text=True)
+    assert result.returncode == 1
+    assert f"opponents {blocker}, {other} would share one dataset (ZooV1_vs_Adv1)" in result.stderr
+    assert not (out / "datasets").exists()

@@ -321,6 +321,14 @@ def run(cfg) -> dict:
         players.update({f"opponents[{i}]": matches.resolve_player(game, name, opponent_group,
                                                                   zoo=zoo).name
                         for i, name in enumerate(opponents)})
+        labels = [player_label(name) for name in opponents]
+        for label in dict.fromkeys(labels):
+            sharing = [name for name, other in zip(opponents, labels) if other == label]
+            if len(sharing) > 1:
+                raise ValueError(
+                    f"opponents {', '.join(sharing)} would share one dataset "
+                    f"({player_label(str(cfg.victim))}_vs_{label}): name each opponent once, "
+                    "and give policy files of the same name files of their own names")
     identity = runs.run_identity(cfg, players)
     with runs.claim(cfg, "activations", identity) as run:
         if run.finished is not None:
