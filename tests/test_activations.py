@@ -90,3 +90,33 @@ def test_activation_experiment_writes_figures(tmp_path, zoo_root):
     assert set(density["opponents"]) == {"ZooO1 (train)", "ZooO1 (validation)", "Zero"}
     for name in ("density.png", "tsne.png", "tsne_by_opponent.png"):
         assert (out / name).exists()
+
+
+def test_a_damaged_dataset_is_refused_on_load(zoo, tmp_path):
+    path = activations.collect("ysnp", "ZooV1", "Zero", tmp_path, timesteps=30, zoo=zoo,
+                               num_envs=2, progress=False)
+    dataset, meta = activations.load(path)
+    assert len(dataset) == meta["timesteps"]
+    data = path / "activations.memmap"
+    whole = data.read_bytes()
+    data.write_bytes(whole[:len(whole) // 2])  # truncated
+    with pytest.raises(ValueError, match=r"activations.memmap has \d+ bytes, not \d+: the "
+                                         "dataset is damaged; re-collect it"):
+        activations.load(path)
+    data.write_bytes(bytes([whole[0] ^ 1]) + whole[1:])  # one bit flipped
+    with pytest.raises(ValueError, match="activations.memmap has sha256 .*re-collect"):
+        activations.load(path)
+
+
+def test_two_opponents_that_would_share_a_dataset_are_refused(tmp_path, zoo_root):
+    blocker = REPO / "policies" / "you_shall_not_pass" / "Adv1.pt"
+    other = tmp_path / "other" / "Adv1.pt"
+    other.parent.mkdir()
+    other.write_bytes(blocker.read_bytes())
+    out = tmp_path / "run"
+    result = subprocess.run([sys.executable, "run.py", "+experiment=activations", "env=ysnp",
+                             f"opponents=[{blocker},{other}]", f"zoo.root={zoo_root}",
+                             f"hydra.run.dir={out}"], cwd=REPO, capture_output=True, text=True)
+    assert result.returncode == 1
+    assert f"opponents {blocker}, {other} would share one dataset (ZooV1_vs_Adv1)" in result.stderr
+    assert not (out / "datasets").exists()
