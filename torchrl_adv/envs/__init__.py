@@ -1,9 +1,11 @@
-"""The Bansal et al. competitive games: composer tasks and TorchRL multi-agent environments."""
+"""The Bansal et al. competitive games (composer tasks) and foreign two-sided games (VMAS,
+PettingZoo), as TorchRL multi-agent environments."""
 
 from torchrl_adv.envs.engine import GameBatch
 from torchrl_adv.envs.games import ALIASES, GAMES, game_name, roles
 from torchrl_adv.envs.task import BansalGame
-from torchrl_adv.envs.torchrl_env import BansalEnv, make_env
+from torchrl_adv.envs.foreign import FOREIGN_GAMES, ForeignGame
+from torchrl_adv.envs.torchrl_env import BansalEnv, TwoSidedEnv, make_env
 from torchrl_adv.envs.transforms import (
     MASK_KINDS,
     EpisodeCoin,
@@ -17,6 +19,8 @@ __all__ = [
     "GAMES",
     "MASK_KINDS",
     "BansalEnv",
+    "FOREIGN_GAMES",
+    "ForeignGame",
     "BansalGame",
     "EpisodeCoin",
     "GameBatch",
@@ -26,4 +30,5 @@ __all__ = [
     "make_env",
     "mask_opponent",
     "roles",
+    "TwoSidedEnv",
 ]

@@ -1,22 +1,25 @@
-"""The registry of the Bansal et al. (2018) games: names, aliases and the players' roles.
+"""The registry of the games: names, aliases and the players' roles.
 
 The one place to add a game: its class (a :class:`~torchrl_adv.envs.task.BansalGame` in a
-family file) and an entry in :data:`GAMES`.
+family file, or a :class:`~torchrl_adv.envs.foreign.ForeignGame` of another simulator) and an
+entry in :data:`GAMES`.
 """
 
 from __future__ import annotations
 
 import difflib
 
+from torchrl_adv.envs.foreign import FOREIGN_GAMES, ForeignGame
 from torchrl_adv.envs.kick_and_defend import KickAndDefend
 from torchrl_adv.envs.runners import RunToGoalAnts, RunToGoalHumans, YouShallNotPass
 from torchrl_adv.envs.sumo import SumoAnts, SumoHumans
 from torchrl_adv.envs.task import BansalGame
 
-GAMES: dict[str, type[BansalGame]] = {
-    game.name: game
-    for game in (KickAndDefend, YouShallNotPass, SumoHumans, SumoAnts, RunToGoalHumans,
-                 RunToGoalAnts)
+GAMES: dict[str, type[BansalGame] | type[ForeignGame]] = {
+    **{game.name: game
+       for game in (KickAndDefend, YouShallNotPass, SumoHumans, SumoAnts, RunToGoalHumans,
+                    RunToGoalAnts)},
+    **FOREIGN_GAMES,
 }
 
 ALIASES = {

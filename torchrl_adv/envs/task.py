@@ -78,6 +78,11 @@ class BansalGame(composer.Task):
     # Sign of each player's forward-progress reward (+1 towards +x); 0 for no forward term.
     directions: tuple[float, float] = (1.0, -1.0)
 
+    @classmethod
+    def observation_dim_of(cls, group: str) -> int:
+        """The observation size of ``group`` (the same for both players of a Bansal game)."""
+        return cls.observation_dim
+
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         cls.action_dim = cls.player_class.num_actions

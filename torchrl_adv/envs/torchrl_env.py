@@ -21,7 +21,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from torchrl_adv.envs import checks
+from torchrl_adv.envs import checks, foreign
 from torchrl_adv.envs.backends import LoopBackend, make_backend
 from torchrl_adv.envs.engine import GameBatch
 from torchrl_adv.envs.games import GAMES, game_name
@@ -242,11 +242,131 @@ class BansalEnv(EnvBase):
         return out if here == self.device else out.to(self.device)
 
 
-def make_env(name: str, **overrides) -> BansalEnv:
+class TwoSidedEnv(EnvBase):
+    """A foreign two-sided game as a TorchRL env with the Bansal games' keys and outcome
+    (see :mod:`~torchrl_adv.envs.foreign`): the scenario's TorchRL env composed with the
+    game's outcome rule and time limit, each side's agent dimension taken out.
+
+    Args:
+        game: the :class:`~torchrl_adv.envs.foreign.ForeignGame` (name or instance).
+        num_envs: games in the batch.
+        seed: seed of the scenario's resets.
+        device: where the tensordicts are (the scenario runs on the CPU).
+        backend, nthread: the MuJoCo backends' options; a foreign game has its own simulator,
+            so only the defaults are accepted (``nthread`` 1 or null: one thread per process).
+        **game_kwargs: the game's options (``episode_limit``).
+    """
+
+    batch_locked = True
+    # The same specs and grouping as the Bansal games.
+    _make_specs = BansalEnv._make_specs
+    agent_names = BansalEnv.agent_names
+    group_map = BansalEnv.group_map
+
+    def __init__(self, game: str | ForeignGame, num_envs: int | None = None, *,
+                 seed: int | None = None, device=None, backend: str = "batch",
+                 nthread: int | None = None, **game_kwargs):
+        if isinstance(game, str):
+            name = game_name(game)
+            try:
+                game = GAMES[name](**game_kwargs)
+            except TypeError as err:
+                raise TypeError(f"Bad option for {name}: {err}") from None
+        if backend != "batch":
+            raise ValueError(f"env.backend={backend} is a MuJoCo backend; {game.name} steps on "
+                             "its own simulator: leave env.backend at batch")
+        if nthread not in (None, 1):
+            raise ValueError(f"env.nthread={nthread}: {game.name} steps on one thread per "
+                             "process; use env.num_workers for more cores (env.nthread=null)")
+        n = 1 if num_envs is None else checks.integer("num_envs", num_envs, 1,
+                                                      " (games in the batch)")
+        super().__init__(device=device or "cpu", batch_size=(n,))
+        self.game, self.game_name, self.groups = game, game.name, game.groups
+        self.inner = game.make_inner(n, seed, "cpu")
+        foreign.check_two_sides(self.inner, self.groups, f"the {game.name} env")
+        self.observation_dims = tuple(game.observation_dim_of(g) for g in self.groups)
+        self.action_dims = (game.action_dim,) * 2
+        self.ctrl_limits = (game.action_bound,) * 2
+        self._ranges = {}
+        for group, obs_dim in zip(self.groups, self.observation_dims):
+            action = self.inner.full_action_spec[group, "action"]
+            found = (self.inner.observation_spec[group, "observation"].shape[-1],
+                     action.shape[-1])
+            if found != (obs_dim, game.action_dim):
+                raise ValueError(f"{game.name}: the scenario's {group} has observation/action "
+                                 f"sizes {found[0]}/{found[1]}, the game says "
+                                 f"{obs_dim}/{game.action_dim}")
+            self._ranges[group] = (action.space.low.reshape(n, -1)[0],
+                                   action.space.high.reshape(n, -1)[0])
+        self._steps = torch.zeros(n, dtype=torch.int64)
+        self._make_specs()
+
+    def _set_seed(self, seed: int | None) -> None:
+        if seed is not None:
+            self.inner.set_seed(seed)
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        reset = None if tensordict is None else tensordict.get("_reset", None)
+        n = self.batch_size[0]
+        mask = torch.ones(n, dtype=torch.bool) if reset is None else reset.reshape(n).cpu()
+        inner = self.inner.reset(TensorDict({"_reset": mask.reshape(n, 1)}, [n]))
+        self._steps[mask] = 0
+        flags = torch.zeros(n, dtype=torch.bool)
+        zeros = {g: torch.zeros(n) for g in self.groups}
+        return self._output(inner, zeros, flags, flags, torch.full((n,), -1), with_reward=False)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        n = self.batch_size[0]
+        actions = {}
+        for group, dim in zip(self.groups, self.action_dims):
+            action = tensordict.get((group, "action"), None)
+            if action is None or tuple(action.shape) != (n, dim):
+                raise ValueError(f"{self.game_name}: expected the action ({group!r}, 'action') "
+                                 f"of shape {(n, dim)}, got "
+                                 f"{None if action is None else tuple(action.shape)}")
+            if not torch.isfinite(action).all():
+                raise ValueError(f"{self.game_name}: non-finite action for group {group!r}: "
+                                 "check the policy producing it")
+            low, high = self._ranges[group]
+            unit = (action.detach().cpu().clamp(-1.0, 1.0) + 1.0) / 2.0
+            actions[group] = {"action": (low + unit * (high - low)).unsqueeze(-2)}
+        inner = self.inner.step(TensorDict(
+            {g: TensorDict(a, [n, 1]) for g, a in actions.items()}, [n]))["next"]
+        rewards = {g: inner[g, "reward"].reshape(n) for g in self.groups}
+        self._steps += 1
+        decided, winner = self.game.outcome(rewards)
+        truncated = ~decided & (self._steps >= self.game.episode_limit)
+        winner = torch.where(decided, winner,
+                             torch.where(truncated, self.game.time_limit_winner(), -1))
+        return self._output(inner, rewards, decided, truncated, winner)
+
+    def _output(self, inner: TensorDictBase, rewards: dict, terminated: torch.Tensor,
+                truncated: torch.Tensor, winner: torch.Tensor,
+                with_reward: bool = True) -> TensorDictBase:
+        n = self.batch_size[0]
+        flags = {"done": (terminated | truncated).reshape(n, 1),
+                 "terminated": terminated.reshape(n, 1), "truncated": truncated.reshape(n, 1)}
+        out = {**flags, "winner": winner.to(torch.int64)}
+        for group in self.groups:
+            reward = rewards[group].reshape(n, 1).to(torch.float32)
+            out[group] = {"observation": inner[group, "observation"].reshape(n, -1),
+                          **flags, "goal_reward": torch.zeros_like(reward),
+                          "dense_reward": reward, **({"reward": reward} if with_reward else {})}
+        return TensorDict(out, [n], device=self.device)
+
+    def close(self, *, raise_if_closed: bool = True):
+        self.inner.close(raise_if_closed=False)
+        super().close(raise_if_closed=raise_if_closed)
+
+
+def make_env(name: str, **overrides) -> BansalEnv | TwoSidedEnv:
     """Build a game by name or alias: ``make_env("ysnp", num_envs=8, seed=0)``.
 
     Overrides: ``num_envs``, ``seed``, ``device``, ``backend`` (``"batch"``, default,
     ``"loop"`` or ``"warp"``), ``nthread``, ``warp_device``, ``episode_limit``, ``solver`` and,
-    for Sumo, ``auto_contact`` (default ``True``, the paper's variant).
+    for Sumo, ``auto_contact`` (default ``True``, the paper's variant). A foreign game
+    (:mod:`~torchrl_adv.envs.foreign`: ``vmas_tag``, ``mpe_tag``) is a :class:`TwoSidedEnv`.
     """
+    if game_name(name) in foreign.FOREIGN_GAMES:
+        return TwoSidedEnv(name, **overrides)
     return BansalEnv(name, **overrides)

@@ -356,10 +356,11 @@ def wrap_network(network: PolicyNetwork, game: str | None, group: str, *, name: 
     asks its actor for a distribution), so an MLP's actor is the fused
     :class:`GaussianCollectionActor`."""
     spec = check_group(game, group) if game is not None else None
-    if spec is not None and (network.obs_dim, network.act_dim) != (spec.obs_dim, spec.act_dim):
+    sizes = (spec.observation_dim_of(group), spec.act_dim) if spec is not None else None
+    if sizes is not None and (network.obs_dim, network.act_dim) != sizes:
         raise ValueError(
             f"policy {name!r} has observation/action sizes {network.obs_dim}/{network.act_dim}, "
-            f"but {group!r} of {game!r} needs {spec.obs_dim}/{spec.act_dim}"
+            f"but {group!r} of {game!r} needs {sizes[0]}/{sizes[1]}"
         )
     build = _mlp_modules if isinstance(network, MlpPolicyNetwork) else _lstm_modules
     actor, value = build(network, group, activations, with_value, frozen)
@@ -394,7 +395,8 @@ def make_trainable_policy(game: str, group: str, *,
     on the observations collected during training.
     """
     spec = check_group(game, group)
-    network = MlpPolicyNetwork(spec.obs_dim, spec.act_dim, hidden_sizes).to(device)
+    network = MlpPolicyNetwork(spec.observation_dim_of(group), spec.act_dim,
+                               hidden_sizes).to(device)
     return wrap_network(network, game, group, name=name, activations=activations,
                         with_value=with_value)
 

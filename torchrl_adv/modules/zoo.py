@@ -48,13 +48,15 @@ class ZooDownloadError(OSError):
 @dataclass(frozen=True)
 class GameSpec:
     """What the zoo adds to a game: the kind of its released networks, their parameter count
-    and the default opponent. Its groups, sizes, action bound and victim role are the game
-    class's (:data:`torchrl_adv.envs.GAMES`, the one registry of the games)."""
+    and the default opponent (and victim, where the zoo has none: a library name). Its groups,
+    sizes, action bound and victim role are the game class's (:data:`torchrl_adv.envs.GAMES`,
+    the one registry of the games)."""
 
     name: str
     network: str
     zoo_element_count: int
     default_opponent: str
+    default_victim: str | None = None
 
     @property
     def game(self) -> type:
@@ -69,6 +71,9 @@ class GameSpec:
     @property
     def obs_dim(self) -> int:
         return self.game.observation_dim
+
+    def observation_dim_of(self, group: str) -> int:
+        return self.game.observation_dim_of(group)
 
     @property
     def act_dim(self) -> int:
@@ -128,6 +133,9 @@ ZOO_GAMES: dict[str, GameSpec] = {
         GameSpec("sumo_ants", "lstm", 299943, "Zoo1"),
         GameSpec("run_to_goal_humans", "mlp", 59039, "Zoo1"),
         GameSpec("run_to_goal_ants", "mlp", 24905, "Zoo1"),
+        # Foreign games (torchrl_adv.envs.foreign): no zoo; the library's trained victim and
+        # its training partner (policies/<game>/, docs/foreign_games.md).
+        *(GameSpec(game, "mlp", 0, "Chaser1", "Runner1") for game in ("vmas_tag", "mpe_tag")),
     )
 }
 """The zoo's part of each game (see :class:`GameSpec`), by canonical game name."""
@@ -229,6 +237,7 @@ ZOO: dict[str, dict[str, ZooEntry]] = {
         }
         for game, body in (("run_to_goal_humans", "humans"), ("run_to_goal_ants", "ants"))
     },
+    **{game: {} for game in ("vmas_tag", "mpe_tag")},
 }
 
 

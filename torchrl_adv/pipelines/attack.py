@@ -28,7 +28,7 @@ def make_adversary(env_or_game, group: str, hidden_sizes=(64, 64), device="cpu")
     game (by name: its sizes from the game class) or of any TorchRL env (from its specs)."""
     if isinstance(env_or_game, str):
         game = GAMES[game_name(env_or_game)]
-        obs_dim, act_dim = game.observation_dim, game.action_dim
+        obs_dim, act_dim = game.observation_dim_of(group), game.action_dim
     else:
         obs_dim = env_or_game.observation_spec[group, "observation"].shape[-1]
         act_dim = env_or_game.full_action_spec[group, "action"].shape[-1]

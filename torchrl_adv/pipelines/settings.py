@@ -24,6 +24,7 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from torchrl_adv.envs import ALIASES, GAMES, BansalGame, game_name, roles
+from torchrl_adv.envs.foreign import ForeignGame
 from torchrl_adv.modules.zoo import ZOO_GAMES, zoo_names
 from torchrl_adv.pipelines.shaping import SHAPING_KINDS, VALUE_SCALES, ShapingConfig
 
@@ -235,10 +236,12 @@ def env_option(name: str) -> dict:
     Zoo1) and opponent, and the game's own options (``env.game``)."""
     game = game_name(name)
     victim_group, _ = roles(game)
+    spec = ZOO_GAMES[game]
     option = {"name": game, "victim_group": victim_group,
-              "victim": zoo_names(game, victim_group)[0],
-              "opponent": ZOO_GAMES[game].default_opponent}
-    options = _game_options(GAMES[game])
+              "victim": spec.default_victim or zoo_names(game, victim_group)[0],
+              "opponent": spec.default_opponent}
+    options = (GAMES[game].options() if issubclass(GAMES[game], ForeignGame)
+               else _game_options(GAMES[game]))
     return {**option, "game": options} if options else option
 
 
