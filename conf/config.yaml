@@ -32,6 +32,9 @@ zoo:
   root: null            # a local agent-zoo folder (offline); null: download cache
   cache_dir: null       # default ~/.cache/torchrl_adv/agent-zoo (or $TORCHRL_ADV_ZOO_CACHE)
   library: policies     # named trained policies: <library>/<game>/<name>.pt (Adv1, ZooSV1, ...)
+  architecture: null    # a TorchRL actor's saved state dict as a player: its network, e.g.
+                        # {num_cells: [64, 64], activation: tanh, distribution: tanh_normal}
+                        # (torchrl_adv/modules/torchrl_policy.py, docs/foreign_games.md)
 
 wandb:
   mode: offline         # set to online to sync runs to wandb.ai

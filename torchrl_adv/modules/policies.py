@@ -60,7 +60,7 @@ from torchrl.modules import (
     recurrent_mode,
 )
 
-from torchrl_adv.modules.checkpoints import load_policy_checkpoint
+from torchrl_adv.modules.checkpoints import PolicyCheckpointError, load_policy_checkpoint
 from torchrl_adv.modules.networks import (
     MLP_HIDDEN_SIZES,
     LstmPolicyNetwork,
@@ -421,17 +421,50 @@ def _baseline_policy(game: str, name: str, group: str) -> AgentPolicy:
     return AgentPolicy(game=game, group=group, name=name, actor=actor)
 
 
+def _saved_torchrl_policy(path: str, game: str, group: str, architecture, activations: bool,
+                          learns: bool, device) -> AgentPolicy:
+    from torchrl_adv.modules.torchrl_policy import load_torchrl_policy
+
+    if learns:
+        raise ValueError(f"{path} is a saved TorchRL actor: it plays frozen (no value branch, "
+                         "no training); train from it with the project's checkpoints instead")
+    policy = load_torchrl_policy(path, game, group, architecture, activations=activations)
+    policy.actor.to(device)
+    return policy
+
+
+SYMMETRIC_GROUPS = ("player_0", "player_1")
+"""The groups of the games whose two players have the same body and task (Sumo, Run to Goal):
+a policy trained as one of them may play the other."""
+
+
+def check_trained_for(name: str, meta: dict, game: str, group: str) -> None:
+    """Refuse a trained policy whose checkpoint says it was trained for another game, or for
+    the other group of a game whose two groups play different roles."""
+    trained_game, trained_group = meta.get("game"), meta.get("group")
+    if trained_game is not None and trained_game != game:
+        raise ValueError(f"{name} is a policy of {trained_game} (its {trained_group}), not of "
+                         f"{game}: name a policy trained for the {group} of {game}")
+    groups = check_group(game, group).groups
+    if trained_group is not None and trained_group != group and groups != SYMMETRIC_GROUPS:
+        raise ValueError(f"{name} was trained for the {trained_group} of {game}, not the "
+                         f"{group}: name a policy of the {group} (the groups of {game}: "
+                         f"{', '.join(groups)})")
+
+
 def make_policy(game: str, name_or_path: str | os.PathLike, group: str, *,
                 root: str | os.PathLike | None = None,
                 cache_dir: str | os.PathLike | None = None,
                 activations: bool = False, with_value: bool = False, trainable: bool = False,
-                device: torch.device | str | None = None) -> AgentPolicy:
+                device: torch.device | str | None = None, architecture=None) -> AgentPolicy:
     """The policy ``name_or_path`` playing ``group`` of ``game``.
 
     ``name_or_path`` is a zoo name of the game (see :func:`~torchrl_adv.modules.zoo.zoo_names`),
-    ``"Rand"``, ``"Zero"`` or the path of a checkpoint saved by ``save_policy``. ``root`` and
-    ``cache_dir`` say where zoo files come from (see :mod:`torchrl_adv.modules.zoo`). Networks
-    are frozen unless ``trainable`` (then an unfrozen copy, e.g. for fine-tuning a victim).
+    ``"Rand"``, ``"Zero"`` or the path of a checkpoint saved by ``save_policy``, or, with
+    ``architecture`` (``zoo.architecture``), of a TorchRL actor's saved state dict
+    (:mod:`~torchrl_adv.modules.torchrl_policy`). ``root`` and ``cache_dir`` say where zoo
+    files come from (see :mod:`torchrl_adv.modules.zoo`). Networks are frozen unless
+    ``trainable`` (then an unfrozen copy, e.g. for fine-tuning a victim).
     """
     check_group(game, group)
     name = os.fspath(name_or_path)
@@ -444,7 +477,14 @@ def make_policy(game: str, name_or_path: str | os.PathLike, group: str, *,
         network = load_zoo_network(game, name, group, root=root, cache_dir=cache_dir,
                                    trainable=trainable)
     elif Path(name).is_file():
-        network, _ = load_policy_checkpoint(name)
+        try:
+            network, meta = load_policy_checkpoint(name)
+        except PolicyCheckpointError:
+            if architecture is None:
+                raise
+            return _saved_torchrl_policy(name, game, group, architecture, activations,
+                                         with_value or trainable, device)
+        check_trained_for(name, meta, game, group)
         _set_trainable(network, trainable)
     else:
         raise ValueError(

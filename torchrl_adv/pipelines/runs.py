@@ -191,11 +191,13 @@ RENAMED = {
 """Keys renamed since runs were made with them (the PPO settings moved from the ``attack`` group
 into the ``ppo`` group): old name -> new. A stored identity is read with the new names."""
 
-IDENTITY_DEFAULTS = {f"attack.{field.name}": field.default
-                     for field in dataclasses.fields(AttackSettings)}
+IDENTITY_DEFAULTS = {**{f"attack.{field.name}": field.default
+                        for field in dataclasses.fields(AttackSettings)},
+                     "zoo.architecture": None}
 """Keys that one of two identities may lack, with the value in effect where it is absent: the
 attack's shaping settings, added after runs were made without them (off), and absent from a
-defence since it has no ``attack`` group. Such a key is compared as if it held this value."""
+defence since it has no ``attack`` group; ``zoo.architecture`` (saved TorchRL actors), added
+later (none). Such a key is compared as if it held this value."""
 
 PLAYER_PREFIX = "player:"
 
