@@ -10,12 +10,13 @@ ZOO_ARG := $(if $(ZOO_ROOT),zoo.root=$(abspath $(ZOO_ROOT)),)
 
 .PHONY: install attack test
 
-# constraints.txt pins the exact tested versions (torch first: the CPU build of 2.13.0).
+# constraints.txt pins the exact tested versions (torch first: the CPU build of 2.13.0). The
+# marl extra brings the foreign games (VMAS, PettingZoo's mpe2: pure Python but pygame-ce).
 $(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --upgrade pip
 	$(VENV)/bin/pip install -c constraints.txt torch
-	$(VENV)/bin/pip install -c constraints.txt -e ".[test]"
+	$(VENV)/bin/pip install -c constraints.txt -e ".[test,marl]"
 	touch $@
 
 install: $(VENV)/.installed
