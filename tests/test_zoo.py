@@ -10,6 +10,7 @@ import shutil
 import numpy as np
 import pytest
 import torch
+from conftest import REPO
 from reference_scenes import AGENT_ZOO as ZOO_ROOT
 from tensordict import TensorDict
 from torchrl.data import Composite, Unbounded
@@ -19,6 +20,7 @@ from torchrl.modules import set_recurrent_mode
 
 from torchrl_adv import envs
 from torchrl_adv.modules import (
+    BASELINE_NAMES,
     ZOO_GAMES,
     ZOO,
     LstmPolicyNetwork,
@@ -183,8 +185,10 @@ def test_registry_roles_and_files():
     assert get_zoo_entry("kick_and_defend", "ZooO2").groups == ("keeper",)
     rtg = get_zoo_entry("run_to_goal_ants", "Zoo1")
     assert rtg.file_for("player_1").relpath == "run-to-goal/ants/agent2_parameters-v1.pkl"
-    for spec in ZOO_GAMES.values():
-        assert spec.default_opponent in zoo_names(spec.name)
+    for spec in ZOO_GAMES.values():  # a zoo name; a foreign game's: a baseline or the library's
+        for default in (spec.default_opponent, spec.default_victim or zoo_names(spec.name)[0]):
+            assert default in (*zoo_names(spec.name), *BASELINE_NAMES) or (
+                REPO / "policies" / spec.name / f"{default}.pt").is_file(), (spec.name, default)
 
 
 def copy_zoo_file(relpath, root):
