@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from mujoco import batch as mujoco_batch
 
-from torchrl_adv.envs import GAMES, make_env
+from torchrl_adv.envs import MUJOCO_GAMES, make_env
 
 
 def fixed_actions(game: str, num_envs: int, steps: int, seed: int = 0) -> list:
@@ -142,7 +142,7 @@ def spread(values) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--game", choices=sorted(GAMES), action="append")
+    parser.add_argument("--game", choices=sorted(MUJOCO_GAMES), action="append")
     parser.add_argument("--num-envs", type=int, default=32)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--repeats", type=int, default=5)
@@ -159,7 +159,7 @@ def main() -> None:
               "batch2/raw2")
     print("{:<19} {:>7} {:>16} {:>16} {:>7} {:>16} {:>16}".format(*header))
     worst, cache_lines = [], []
-    for game in args.game or sorted(GAMES):
+    for game in args.game or sorted(MUJOCO_GAMES):
         actions = fixed_actions(game, args.num_envs, args.steps)
         model, n_sub, log, controls = record_episodes(game, args.num_envs, actions)
         frames = args.steps * args.num_envs

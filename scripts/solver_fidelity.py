@@ -16,14 +16,14 @@ import json
 import math
 from pathlib import Path
 
-from torchrl_adv.envs import GAMES
+from torchrl_adv.envs import MUJOCO_GAMES
 from torchrl_adv.envs.task import SOLVERS
 from torchrl_adv.pipelines.score import score_pairing
 from torchrl_adv.pipelines.settings import env_option
 
 # game, victim, opponent: the default pairing of each game (its env option, from the registry).
 PAIRINGS = tuple((game, env_option(game)["victim"], env_option(game)["opponent"])
-                 for game in GAMES)
+                 for game in MUJOCO_GAMES)
 
 
 def main() -> None:

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-from torchrl_adv.envs import GAMES, make_env
+from torchrl_adv.envs import MUJOCO_GAMES, make_env
 
-VARIANTS = [(game, {}) for game in sorted(GAMES)] + [("sumo_humans", {"auto_contact": False}),
+VARIANTS = [(game, {}) for game in sorted(MUJOCO_GAMES)] + [("sumo_humans", {"auto_contact": False}),
                                                       ("sumo_ants", {"auto_contact": False})]
 
 

@@ -13,7 +13,7 @@ from reference_scenes import reference_model
 from torchrl.envs import ParallelEnv, SerialEnv
 from torchrl.envs.utils import MarlGroupMapType, check_env_specs, check_marl_grouping
 
-from torchrl_adv.envs import GAMES, make_env, roles
+from torchrl_adv.envs import GAMES, MUJOCO_GAMES, make_env, roles
 from torchrl_adv.envs.task import GOAL_REWARD
 
 OBSERVATION_DIMS = {"kick_and_defend": 384, "you_shall_not_pass": 380, "sumo_humans": 395,
@@ -62,7 +62,7 @@ def stepped_env(game: str, steps: int = 5, seed: int = 0):
 
 
 # ---- scenes ---------------------------------------------------------------------------------
-@pytest.mark.parametrize("game", sorted(GAMES))
+@pytest.mark.parametrize("game", sorted(MUJOCO_GAMES))
 def test_scene_matches_reference_file(game):
     ours = make_env(game).physics.model.ptr
     ref = reference_model(game)
@@ -92,7 +92,7 @@ def test_scene_matches_reference_file(game):
                                        atol=1e-9, err_msg=f"{field} of {name}")
 
 
-@pytest.mark.parametrize("game", sorted(GAMES))
+@pytest.mark.parametrize("game", sorted(MUJOCO_GAMES))
 def test_scene_steps_exactly_like_the_reference_file(game):
     """Same state, same controls: our scene and the reference scene (given the legacy body
     inertials) produce the same trajectory, to the last bit."""
@@ -121,7 +121,7 @@ def test_scene_steps_exactly_like_the_reference_file(game):
     np.testing.assert_allclose(ours_data.qvel, ref_data.qvel, rtol=0, atol=1e-10)
 
 
-@pytest.mark.parametrize("game", sorted(GAMES))
+@pytest.mark.parametrize("game", sorted(MUJOCO_GAMES))
 def test_game_classes_carry_the_registry_facts(game):
     game_class = GAMES[game]
     assert game_class.groups == GROUPS[game]
@@ -163,7 +163,7 @@ def test_legacy_masses():
 
 
 # ---- observations ---------------------------------------------------------------------------
-@pytest.mark.parametrize("game", sorted(GAMES))
+@pytest.mark.parametrize("game", sorted(MUJOCO_GAMES))
 def test_observation_dims_and_layout(game):
     env = make_env(game)
     assert env.groups == GROUPS[game]
@@ -274,13 +274,13 @@ def test_same_seed_same_episode_and_partial_reset():
 
 
 # ---- TorchRL --------------------------------------------------------------------------------
-@pytest.mark.parametrize("game", sorted(GAMES))
+@pytest.mark.parametrize("game", sorted(MUJOCO_GAMES))
 def test_check_env_specs(game):
     check_env_specs(make_env(game, seed=0))
     check_env_specs(make_env(game, num_envs=2, seed=0))
 
 
-@pytest.mark.parametrize("game", sorted(GAMES))
+@pytest.mark.parametrize("game", sorted(MUJOCO_GAMES))
 def test_group_map_follows_torchrl_marl_convention(game):
     env = make_env(game, num_envs=2)
     check_marl_grouping(env.group_map, env.agent_names)  # raises on a bad grouping
@@ -302,7 +302,7 @@ def test_serial_and_parallel_batching():
         parallel.close()
 
 
-@pytest.mark.parametrize("game", sorted(GAMES))
+@pytest.mark.parametrize("game", sorted(MUJOCO_GAMES))
 @pytest.mark.parametrize("policy", ["zero", "random"])
 def test_episodes_run_to_completion(game, policy):
     env = make_env(game, num_envs=2, seed=1)

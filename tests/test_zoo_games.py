@@ -12,7 +12,7 @@ from torchrl_adv.modules.zoo import load_zoo_parameters
 from torchrl_adv.pipelines.score import score_pairing
 
 
-@pytest.mark.parametrize("game", sorted(envs.GAMES))
+@pytest.mark.parametrize("game", sorted(envs.MUJOCO_GAMES))
 def test_zoo_networks_fit_what_the_built_env_emits(game, zoo_root):
     """Each zoo file is a flat array with no shapes: its size, and the sample count that ends
     its observation filter (equal to the return filter's count), place the filter exactly over

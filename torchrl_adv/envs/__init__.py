@@ -2,7 +2,7 @@
 PettingZoo), as TorchRL multi-agent environments."""
 
 from torchrl_adv.envs.engine import GameBatch
-from torchrl_adv.envs.games import ALIASES, GAMES, game_name, roles
+from torchrl_adv.envs.games import ALIASES, GAMES, MUJOCO_GAMES, game_name, roles
 from torchrl_adv.envs.task import BansalGame
 from torchrl_adv.envs.foreign import FOREIGN_GAMES, ForeignGame
 from torchrl_adv.envs.torchrl_env import BansalEnv, TwoSidedEnv, make_env
@@ -18,6 +18,7 @@ __all__ = [
     "ALIASES",
     "GAMES",
     "MASK_KINDS",
+    "MUJOCO_GAMES",
     "BansalEnv",
     "FOREIGN_GAMES",
     "ForeignGame",

@@ -15,12 +15,15 @@ from torchrl_adv.envs.runners import RunToGoalAnts, RunToGoalHumans, YouShallNot
 from torchrl_adv.envs.sumo import SumoAnts, SumoHumans
 from torchrl_adv.envs.task import BansalGame
 
-GAMES: dict[str, type[BansalGame] | type[ForeignGame]] = {
-    **{game.name: game
-       for game in (KickAndDefend, YouShallNotPass, SumoHumans, SumoAnts, RunToGoalHumans,
-                    RunToGoalAnts)},
-    **FOREIGN_GAMES,
+MUJOCO_GAMES: dict[str, type[BansalGame]] = {
+    game.name: game
+    for game in (KickAndDefend, YouShallNotPass, SumoHumans, SumoAnts, RunToGoalHumans,
+                 RunToGoalAnts)
 }
+"""The Bansal et al. games (MuJoCo; the physics backends, the zoo)."""
+
+GAMES: dict[str, type[BansalGame] | type[ForeignGame]] = {**MUJOCO_GAMES, **FOREIGN_GAMES}
+"""Every game a pipeline plays: the MuJoCo games and the foreign ones."""
 
 ALIASES = {
     "kad": "kick_and_defend",
