@@ -14,6 +14,6 @@ for opp in Chaser1 Rand Zero; do
   date; $PY +experiment=score env=vmas_tag env.num_envs=250 env.num_workers=1 progress=false victim=Runner1 opponent=$opp episodes=1000 hydra.run.dir=$R/score_Runner1_vs_$opp resume=true
 done
 for s in 0 1 2; do
-  date; $PY +experiment=attack $COMMON victim=Runner1 seed=$s ppo.collector.total_frames=32768 ppo.eval.final_episodes=1000 hydra.run.dir=$R/attack_Runner1_s$s resume=true $([ $s = 0 ] && echo save_as=Adv1)
+  date; $PY +experiment=attack $COMMON victim=Runner1 seed=$s ppo.collector.total_frames=16384 ppo.eval.final_episodes=1000 hydra.run.dir=$R/attack_Runner1_s$s resume=true $([ $s = 0 ] && echo save_as=Adv1)
 done
 date; echo ALL DONE
