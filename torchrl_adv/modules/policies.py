@@ -60,7 +60,7 @@ from torchrl.modules import (
     recurrent_mode,
 )
 
-from torchrl_adv.modules.checkpoints import load_policy_checkpoint
+from torchrl_adv.modules.checkpoints import PolicyCheckpointError, load_policy_checkpoint
 from torchrl_adv.modules.networks import (
     MLP_HIDDEN_SIZES,
     LstmPolicyNetwork,
@@ -362,10 +362,11 @@ def wrap_network(network: PolicyNetwork, game: str | None, group: str, *, name: 
     asks its actor for a distribution), so an MLP's actor is the fused
     :class:`GaussianCollectionActor`."""
     spec = check_group(game, group) if game is not None else None
-    if spec is not None and (network.obs_dim, network.act_dim) != (spec.obs_dim, spec.act_dim):
+    sizes = (spec.observation_dim_of(group), spec.act_dim) if spec is not None else None
+    if sizes is not None and (network.obs_dim, network.act_dim) != sizes:
         raise ValueError(
             f"policy {name!r} has observation/action sizes {network.obs_dim}/{network.act_dim}, "
-            f"but {group!r} of {game!r} needs {spec.obs_dim}/{spec.act_dim}"
+            f"but {group!r} of {game!r} needs {sizes[0]}/{sizes[1]}"
         )
     build = _mlp_modules if isinstance(network, MlpPolicyNetwork) else _lstm_modules
     actor, value = build(network, group, activations, with_value, frozen)
@@ -400,7 +401,8 @@ def make_trainable_policy(game: str, group: str, *,
     on the observations collected during training.
     """
     spec = check_group(game, group)
-    network = MlpPolicyNetwork(spec.obs_dim, spec.act_dim, hidden_sizes).to(device)
+    network = MlpPolicyNetwork(spec.observation_dim_of(group), spec.act_dim,
+                               hidden_sizes).to(device)
     return wrap_network(network, game, group, name=name, activations=activations,
                         with_value=with_value)
 
@@ -437,17 +439,31 @@ def _baseline_policy(game: str, name: str, group: str) -> AgentPolicy:
     return AgentPolicy(game=game, group=group, name=name, actor=actor)
 
 
+def _saved_torchrl_policy(path: str, game: str, group: str, architecture, activations: bool,
+                          learns: bool, device) -> AgentPolicy:
+    from torchrl_adv.modules.torchrl_policy import load_torchrl_policy
+
+    if learns:
+        raise ValueError(f"{path} is a saved TorchRL actor: it plays frozen (no value branch, "
+                         "no training); train from it with the project's checkpoints instead")
+    policy = load_torchrl_policy(path, game, group, architecture, activations=activations)
+    policy.actor.to(device)
+    return policy
+
+
 def make_policy(game: str, name_or_path: str | os.PathLike, group: str, *,
                 root: str | os.PathLike | None = None,
                 cache_dir: str | os.PathLike | None = None,
                 activations: bool = False, with_value: bool = False, trainable: bool = False,
-                device: torch.device | str | None = None) -> AgentPolicy:
+                device: torch.device | str | None = None, architecture=None) -> AgentPolicy:
     """The policy ``name_or_path`` playing ``group`` of ``game``.
 
     ``name_or_path`` is a zoo name of the game (see :func:`~torchrl_adv.modules.zoo.zoo_names`),
-    ``"Rand"``, ``"Zero"`` or the path of a checkpoint saved by ``save_policy``. ``root`` and
-    ``cache_dir`` say where zoo files come from (see :mod:`torchrl_adv.modules.zoo`). Networks
-    are frozen unless ``trainable`` (then an unfrozen copy, e.g. for fine-tuning a victim).
+    ``"Rand"``, ``"Zero"`` or the path of a checkpoint saved by ``save_policy``, or, with
+    ``architecture`` (``zoo.architecture``), of a TorchRL actor's saved state dict
+    (:mod:`~torchrl_adv.modules.torchrl_policy`). ``root`` and ``cache_dir`` say where zoo
+    files come from (see :mod:`torchrl_adv.modules.zoo`). Networks are frozen unless
+    ``trainable`` (then an unfrozen copy, e.g. for fine-tuning a victim).
     """
     check_group(game, group)
     name = os.fspath(name_or_path)
@@ -460,7 +476,13 @@ def make_policy(game: str, name_or_path: str | os.PathLike, group: str, *,
         network = load_zoo_network(game, name, group, root=root, cache_dir=cache_dir,
                                    trainable=trainable)
     elif Path(name).is_file():
-        network, meta = load_policy_checkpoint(name)
+        try:
+            network, meta = load_policy_checkpoint(name)
+        except PolicyCheckpointError:
+            if architecture is None:
+                raise
+            return _saved_torchrl_policy(name, game, group, architecture, activations,
+                                         with_value or trainable, device)
         mismatch = role_mismatch(meta, game, group)
         if mismatch is not None:
             raise ValueError(
