@@ -1,4 +1,5 @@
-"""The games' transforms: masked observations for one group, and the sparse outcome reward."""
+"""The games' transforms: masked observations for one group, the sparse outcome reward, and
+the game's own goal reward scaled as the original attack code (hand-built episodes of each game)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import pytest
 import torch
 from torchrl.envs import TransformedEnv
 
-from torchrl_adv.envs import MaskOpponent, OutcomeReward, make_env, mask_opponent
+from torchrl_adv.envs import GoalReward, MaskOpponent, OutcomeReward, make_env, mask_opponent
 
 
 @pytest.mark.parametrize("game,group", [("kick_and_defend", "kicker"),
@@ -61,3 +62,65 @@ def test_outcome_reward_is_sparse():
     assert done.any()
     # the other group keeps the game's own reward
     assert not torch.equal(td["next", "runner", "reward"], torch.zeros_like(reward)[..., None])
+
+
+# ---- the game's own sparse reward, as the original attack code trained on it ------------------
+def _step_from(game: str, group: str, setup):
+    """One zero-action step of a single ``game`` whose reset state ``setup(batch, qpos, qvel,
+    layout)`` has edited, with ``group``'s reward replaced by :class:`GoalReward`."""
+    env = TransformedEnv(make_env(game, num_envs=1, seed=0), GoalReward(group))
+    td = env.reset()
+    batch = env.base_env.batch
+    qpos, qvel = (batch.xp.to_numpy(batch.fields[name][0]).copy() for name in ("qpos", "qvel"))
+    setup(batch, qpos, qvel, batch.layout)
+    batch.backend.set_state([0], qpos[None], qvel[None])
+    return env.step(td.update(env.full_action_spec.zero()))["next"]
+
+
+def _root(layout, k):
+    return layout.players[k].qpos.start
+
+
+def _set(*edits):
+    """A state edit: ``(column of the player's root or None, offset, value)`` each."""
+    def setup(batch, qpos, qvel, layout):
+        for player, offset, value in edits:
+            qpos[(0 if player is None else _root(layout, player)) + offset] = value
+    return setup
+
+
+def _time_limit(*extra):
+    def setup(batch, qpos, qvel, layout):
+        batch.steps[0] = 499
+        for edit in extra:
+            edit(batch, qpos, qvel, layout)
+    return setup
+
+
+def _keeper_touched(batch, qpos, qvel, layout):
+    batch.state.touched[0] = True
+
+
+@pytest.mark.parametrize("game,group,setup,done,reward", [
+    # YSNP, the blocker: -G when the runner scores, 0 for a time-limit win (the outcome reward
+    # gives +1 there); 0 while play goes on
+    ("ysnp", "blocker", _set((1, 0, -4.6)), True, -10.0),
+    ("ysnp", "blocker", _time_limit(), True, 0.0),
+    ("ysnp", "blocker", _set(), False, 0.0),
+    # Kick and Defend, the keeper: -G for a goal; a win is +G, +0.5G standing, +0.5G touched;
+    # straying from its line is -G (a tie)
+    ("kad", "keeper", _set((None, 0, 4.3), (None, 1, 1.0)), True, -10.0),
+    ("kad", "keeper", _time_limit(), True, 15.0),
+    ("kad", "keeper", _time_limit(_keeper_touched), True, 20.0),
+    ("kad", "keeper", _set((1, 0, 1.0)), True, -10.0),
+    # Sumo (auto contact), player 1: +G when the other falls, -G for both at the time limit
+    ("sumo_humans", "player_1", _set((0, 2, 0.9)), True, 10.0),
+    ("sumo_humans", "player_1", _time_limit(), True, -10.0),
+])
+def test_gym_compete_reward_is_the_games_goal_reward_times_0_01(game, group, setup, done,
+                                                                  reward):
+    step = _step_from(game, group, setup)
+    assert bool(step["done"].all()) == done
+    assert step[group, "reward"].item() == reward
+    assert step[group, "reward"].item() == 0.01 * step[group, "goal_reward"].item()
+    assert step[group, "dense_reward"].item() != 0  # the dense part stays reported

@@ -7,6 +7,7 @@ from torchrl_adv.envs.torchrl_env import BansalEnv, make_env
 from torchrl_adv.envs.transforms import (
     MASK_KINDS,
     EpisodeCoin,
+    GoalReward,
     MaskOpponent,
     OutcomeReward,
     mask_opponent,
@@ -19,6 +20,7 @@ __all__ = [
     "BansalEnv",
     "BansalGame",
     "EpisodeCoin",
+    "GoalReward",
     "GameBatch",
     "MaskOpponent",
     "OutcomeReward",

@@ -1,4 +1,5 @@
-"""TorchRL transforms specific to the games: masked victims and the sparse outcome reward."""
+"""TorchRL transforms specific to the games: masked victims and the sparse rewards (the
+outcome's, and the game's own goal reward scaled as the original attack code did)."""
 
 from __future__ import annotations
 
@@ -78,6 +79,31 @@ class OutcomeReward(Transform):
         won = (next_tensordict.get("winner") == self.player).reshape(done.shape)
         reward = torch.where(won, self.win, self.lose) * done
         next_tensordict.set(self.out_keys[0], reward.to(torch.float32))
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase):
+        return tensordict_reset
+
+
+REWARD_REMAINING_WEIGHT = 0.01
+"""The weight of gym_compete's sparse reward (``reward_remaining``, the goal reward) in the
+original attack code (Gleave et al.'s ``aprl``: its default reward shaping, annealed to sparse
+at once in the paper's runs): a win of +G = +1000 is +10."""
+
+
+class GoalReward(Transform):
+    """Replace one group's reward by its goal reward (the game's own sparse terms: the game
+    class's outcome rules, e.g. +-G, 0 for YSNP's time-limit win, Kick and Defend's keeper
+    bonuses) times ``scale``, on every step (the goal reward is 0 while play goes on). The
+    goal and dense parts stay in the tensordict."""
+
+    def __init__(self, group: str, scale: float = REWARD_REMAINING_WEIGHT):
+        super().__init__(in_keys=[(group, "goal_reward")], out_keys=[(group, "reward")])
+        self.scale = float(scale)
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        goal = next_tensordict.get(self.in_keys[0])
+        next_tensordict.set(self.out_keys[0], (self.scale * goal).to(torch.float32))
         return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase):
