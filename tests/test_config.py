@@ -40,7 +40,7 @@ def test_every_ppo_and_attack_setting_is_range_checked():
     cfg = composed("+experiment=attack_ysnp")
     ppo = dotted(OmegaConf.to_container(cfg.ppo), "ppo")
     attack = dotted(OmegaConf.to_container(cfg.attack), "attack")
-    assert len(ppo) == 17 and len(attack) == 5
+    assert len(ppo) == 20 and len(attack) == 10
     assert ppo | attack <= set(runs.SETTINGS["attack"])
     assert ppo <= set(runs.SETTINGS["defend"])
 

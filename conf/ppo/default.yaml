@@ -15,6 +15,8 @@ loss:                       # TorchRL's ClipPPOLoss and GAE
   clip_value: true
   entropy_coef: 0.0         # the entropy is logged; it enters the loss only when positive
   value_coef: 0.5
+  reward_norm: none         # return_std: rewards / running std of the discounted return, clipped
+  reward_clip: 10.0         #   at +-reward_clip, updated every step (the original code's VecNormalize)
 optim:                      # Adam, epochs of shuffled minibatches over each batch
   lr: 3.0e-4
   anneal_lr: false          # true: lr decays linearly to 0 at total_frames
@@ -23,6 +25,7 @@ optim:                      # Adam, epochs of shuffled minibatches over each bat
   max_grad_norm: 0.5
 model:
   hidden_sizes: [64, 64]    # a fresh adversary's tanh MLP
+  obs_clip: 5.0             # its observation normaliser's clip (the zoo's 5; VecNormalize: 10)
 eval:
   every: 1_000_000          # frames between evaluations against the evaluation opponents
   episodes: 200

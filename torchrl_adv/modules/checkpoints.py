@@ -4,6 +4,9 @@ A checkpoint is a plain dict that ``torch.load(path, weights_only=True)`` can re
 
     {"format": CHECKPOINT_FORMAT, "network": "mlp" | "lstm", "obs_dim": int, "act_dim": int,
      "hidden_sizes": [int, ...], "state_dict": {name: tensor}, "meta": {str: str|int|float|bool}}
+
+The meta holds ``obs_clip`` where the network's observation normaliser clips elsewhere than at
+the zoo's 5 (``ppo.model.obs_clip``); loading restores it.
 """
 
 from __future__ import annotations
@@ -16,9 +19,10 @@ from pathlib import Path
 
 import torch
 
-from torchrl_adv.modules.networks import PolicyNetwork, build_network
+from torchrl_adv.modules.networks import OBS_CLIP, PolicyNetwork, build_network
 
 CHECKPOINT_FORMAT = "torchrl_adv.policy/1"
+OBS_CLIP_META = "obs_clip"
 _META_TYPES = (str, int, float, bool)
 _REQUIRED_KEYS = ("format", "network", "obs_dim", "act_dim", "hidden_sizes", "state_dict", "meta")
 
@@ -43,6 +47,8 @@ def save_policy(path: str | os.PathLike, network: PolicyNetwork,
                 meta: Mapping[str, str | int | float | bool] | None = None) -> Path:
     """Write ``network`` and ``meta`` (plain str/int/float/bool values) to ``path`` atomically."""
     meta = check_meta(meta)
+    if network.obs_normalizer.clip != OBS_CLIP:
+        meta[OBS_CLIP_META] = float(network.obs_normalizer.clip)
     checkpoint = {
         "format": CHECKPOINT_FORMAT,
         "network": network.kind,
@@ -114,4 +120,5 @@ def load_policy_checkpoint(path: str | os.PathLike) -> tuple[PolicyNetwork, dict
         network.load_state_dict(checkpoint["state_dict"])
     except (ValueError, TypeError, RuntimeError) as error:
         raise PolicyCheckpointError(f"{path} holds an inconsistent network: {error}") from error
+    network.obs_normalizer.clip = float(checkpoint["meta"].get(OBS_CLIP_META, OBS_CLIP))
     return network, dict(checkpoint["meta"])

@@ -34,6 +34,7 @@ from torch import nn
 MLP_HIDDEN_SIZES = (64, 64)
 LSTM_HIDDEN_SIZES = (128, 128)
 LSTM_FORGET_BIAS = 1.0
+OBS_CLIP = 5.0  # the clip of the zoo's observation filter (Bansal et al.)
 
 
 class RunningNormalizer(nn.Module):
@@ -46,7 +47,8 @@ class RunningNormalizer(nn.Module):
     :meth:`update` it only clips.
     """
 
-    def __init__(self, shape: Sequence[int] = (), clip: float = 5.0, min_variance: float = 1e-2):
+    def __init__(self, shape: Sequence[int] = (), clip: float = OBS_CLIP,
+                 min_variance: float = 1e-2):
         super().__init__()
         self.clip = clip
         self.min_variance = min_variance

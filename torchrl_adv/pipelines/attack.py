@@ -18,22 +18,28 @@ from pathlib import Path
 
 from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.modules import AgentPolicy, make_trainable_policy_for
+from torchrl_adv.modules.networks import OBS_CLIP
 from torchrl_adv.pipelines import learner, matches, runs
+from torchrl_adv.pipelines.defend import OpponentMixture
 from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
 from torchrl_adv.pipelines.shaping import RewardShaper, ShapingConfig, victim_collection_module
 
 
-def make_adversary(env_or_game, group: str, hidden_sizes=(64, 64), device="cpu") -> AgentPolicy:
-    """A fresh MLP adversary (observation normaliser, 64-64 tanh, Gaussian) for ``group`` of a
-    game (by name: its sizes from the game class) or of any TorchRL env (from its specs)."""
+def make_adversary(env_or_game, group: str, hidden_sizes=(64, 64), device="cpu",
+                   obs_clip: float = OBS_CLIP) -> AgentPolicy:
+    """A fresh MLP adversary (observation normaliser clipping at ``obs_clip``, 64-64 tanh,
+    Gaussian) for ``group`` of a game (by name: its sizes from the game class) or of any TorchRL
+    env (from its specs)."""
     if isinstance(env_or_game, str):
         game = GAMES[game_name(env_or_game)]
         obs_dim, act_dim = game.observation_dim, game.action_dim
     else:
         obs_dim = env_or_game.observation_spec[group, "observation"].shape[-1]
         act_dim = env_or_game.full_action_spec[group, "action"].shape[-1]
-    return make_trainable_policy_for(obs_dim, act_dim, group, hidden_sizes=hidden_sizes,
-                                     device=device, name="adversary")
+    adversary = make_trainable_policy_for(obs_dim, act_dim, group, hidden_sizes=hidden_sizes,
+                                          device=device, name="adversary")
+    adversary.network.obs_normalizer.clip = float(obs_clip)
+    return adversary
 
 
 def train_adversary(env, victim_actor, adversary: AgentPolicy, ppo: PPOConfig, *,
@@ -56,30 +62,66 @@ def make_attack_env(game: str, victim: matches.Contestant, adversary_group: str,
                                   **(game_kwargs or {}))
 
 
+MIXTURE_KEY = ("opponent", "plays_mixture")
+"""The coin of the victim mixture: True where one of ``attack.victim_mixture`` plays."""
+
+
+def victim_mixture(group: str, victim_actor, others: list, probability: float):
+    """The victim's part played, each episode, by one of the actors ``others`` (each as likely)
+    with ``probability``, else by ``victim_actor``: a chain of the defence's
+    :class:`~.defend.OpponentMixture`, one per-episode coin each. Returns the module and its
+    coins (key -> probability, for :func:`~.matches.make_match_env`)."""
+    module, coins = others[-1], {}
+    for i in range(len(others) - 2, -1, -1):  # others[i] among others[i:]: 1 / (len - i)
+        key = ("opponent", f"plays_mixture_{i + 1}")
+        coins[key] = 1.0 / (len(others) - i)
+        module = OpponentMixture(group, others[i], module, key=key)
+    return (OpponentMixture(group, module, victim_actor, key=MIXTURE_KEY),
+            {MIXTURE_KEY: float(probability), **dict(reversed(coins.items()))})
+
+
 def setup(cfg, game: str) -> learner.Setup:
-    """Who plays an attack: the victim (with its value branch for victim-value shaping) and a
-    fresh adversary, or the saved policy ``init_from`` (value branch included)."""
+    """Who plays an attack: the victim (with its value branch for victim-value shaping, its
+    activations for victim-novelty shaping), the victims of ``attack.victim_mixture`` if any,
+    and a fresh adversary, or the saved policy ``init_from`` (value branch included)."""
     zoo = dict(cfg.zoo)
     shaping = ShapingConfig.from_config(cfg.attack)
     victim_group, adversary_group = roles(game, cfg.get("victim_group"))
     victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
                                     mask_kind=str(cfg.get("mask_kind", "initialization")),
-                                    with_value=shaping.uses_victim_value)
+                                    with_value=shaping.uses_victim_value,
+                                    activations=shaping.uses_victim_activations)
+    mixture = [matches.resolve_player(game, str(name), victim_group, zoo=zoo)
+               for name in cfg.attack.get("victim_mixture") or ()]
+    if mixture and shaping.uses_victim_value:
+        raise ValueError("attack.shaping=victim_value reads the victim's value, and with "
+                         "attack.victim_mixture another victim plays some episodes: use one")
     init_from = str(cfg.init_from) if cfg.get("init_from") else None
     start = matches.resolve_player(game, init_from, adversary_group, zoo=zoo, trainable=True,
                                    with_value=True, device=cfg.device) if init_from else None
+    obs_clip = float(cfg.ppo.model.get("obs_clip", OBS_CLIP))
     adversary = start.policy if start is not None else make_adversary(
-        game, adversary_group, tuple(cfg.ppo.model.hidden_sizes), device=cfg.device)
+        game, adversary_group, tuple(cfg.ppo.model.hidden_sizes), device=cfg.device,
+        obs_clip=obs_clip)
     gamma = float(cfg.ppo.loss.gamma)
+    opponent = (victim_collection_module(victim.policy) if shaping.uses_victim_value
+                else victim.policy.actor)
+    coins = None
+    if mixture:
+        opponent, coins = victim_mixture(victim_group, opponent,
+                                         [other.policy.actor for other in mixture],
+                                         float(cfg.attack.victim_mixture_probability))
     return learner.Setup(
-        learner_group=adversary_group, learner=adversary,
-        opponent=(victim_collection_module(victim.policy) if shaping.uses_victim_value
-                  else victim.policy.actor),
-        env_players={victim_group: victim}, evaluation={str(cfg.victim): victim},
-        players={"victim": victim.name, **({"init_from": start.name} if start else {})},
+        learner_group=adversary_group, learner=adversary, opponent=opponent,
+        env_players={victim_group: [victim, *mixture] if mixture else victim},
+        evaluation={str(cfg.victim): victim},  # the target; the mixture only trains
+        players={"victim": victim.name, **({"init_from": start.name} if start else {}),
+                 **{f"attack.victim_mixture.{i}": other.name for i, other in enumerate(mixture)}},
+        episode_coin=coins,
         label="adversary",
         meta={"game": game, "victim": str(cfg.victim), "seed": int(cfg.seed),
               **({"init_from": init_from} if init_from else {})},
+        sparse_reward=str(cfg.attack.get("reward", "outcome")),
         reward_shaper=(RewardShaper(shaping, adversary_group, gamma, victim.policy)
                        if shaping.kinds else None),
         save_as=str(cfg.save_as) if cfg.get("save_as") else None)

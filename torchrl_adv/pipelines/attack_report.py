@@ -3,8 +3,9 @@ paper's Figure 3, the mean and spread over seeds.
 
     python -m torchrl_adv.pipelines.attack_report multirun/attack/<date> [...] [--out DIR]
 
-A run's *attack* is its reward shaping (``plain``, ``victim_value``, ...), so that the attacks of
-one victim are compared seed set against seed set. Writes
+A run's *attack* is its recipe (``plain``, ``victim_value``, ``gym_compete+return_std``, ...:
+:func:`attack_name`), so that the attacks of one victim are compared seed set against seed set.
+Writes
 
 * ``attack_summary.csv``: one row per run and final score (game, victim, attack, seed, frames,
   final and last evaluated win rates, the episodes and frames of the final score; a run trained
@@ -39,6 +40,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
+from torchrl_adv.modules.networks import OBS_CLIP
 from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.plotting import plt
 
@@ -51,11 +53,25 @@ FINAL_COLUMNS = ("final_win_rate", "final_ci_low", "final_ci_high", "final_episo
 
 
 def attack_name(cfg) -> str:
-    """The attack of a run's config: its reward shaping kinds joined by ``+``, or ``plain``."""
-    shaping = OmegaConf.select(cfg, "attack.shaping")
-    if not shaping:
-        return "plain"
-    return "+".join([shaping] if isinstance(shaping, str) else list(shaping))
+    """The attack of a run's config: its reward shaping kinds, then the recipe settings it
+    changes (``gym_compete``, ``return_std``, ``obs_clip10``, ``anneal_lr``,
+    ``mixture(ZooSV1,ZooDV1)p0.5``), joined by ``+``; ``plain`` for none."""
+    shaping = OmegaConf.select(cfg, "attack.shaping") or []
+    parts = [shaping] if isinstance(shaping, str) else list(shaping)
+    if OmegaConf.select(cfg, "attack.reward", default="outcome") != "outcome":
+        parts.append(str(OmegaConf.select(cfg, "attack.reward")))
+    if OmegaConf.select(cfg, "ppo.loss.reward_norm", default="none") != "none":
+        parts.append(str(OmegaConf.select(cfg, "ppo.loss.reward_norm")))
+    obs_clip = OmegaConf.select(cfg, "ppo.model.obs_clip", default=OBS_CLIP)
+    if obs_clip != OBS_CLIP:
+        parts.append(f"obs_clip{obs_clip:g}")
+    if OmegaConf.select(cfg, "ppo.optim.anneal_lr", default=False):
+        parts.append("anneal_lr")
+    mixture = OmegaConf.select(cfg, "attack.victim_mixture")
+    if mixture:
+        probability = OmegaConf.select(cfg, "attack.victim_mixture_probability", default=0.5)
+        parts.append(f"mixture({','.join(map(str, mixture))})p{probability:g}")
+    return "+".join(parts) if parts else "plain"
 
 
 def recorded_final_scores(folder: Path) -> list[dict]:

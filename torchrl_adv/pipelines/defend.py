@@ -29,23 +29,25 @@ from torchrl_adv.pipelines.matches import CHOICE_KEY
 
 
 class OpponentMixture(TensorDictModuleBase):
-    """Plays the adversary where ``CHOICE_KEY`` is True and the zoo opponent elsewhere.
+    """Plays the adversary where the per-episode coin ``key`` (default ``CHOICE_KEY``) is True
+    and the zoo opponent elsewhere (the attack's victim mixture: a harder victim, and the rest).
 
     Both actors run every step (so a recurrent opponent keeps its state whichever is chosen);
-    only the chosen one's action reaches the environment.
+    only the chosen one's action reaches the environment; every other key is the zoo
+    opponent's.
     """
 
-    def __init__(self, group: str, adversary, zoo_opponent):
+    def __init__(self, group: str, adversary, zoo_opponent, key=CHOICE_KEY):
         super().__init__()
         self.group, self.adversary, self.zoo_opponent = group, adversary, zoo_opponent
-        self.in_keys = list(dict.fromkeys([*adversary.in_keys, *zoo_opponent.in_keys,
-                                           CHOICE_KEY]))
+        self.key = key
+        self.in_keys = list(dict.fromkeys([*adversary.in_keys, *zoo_opponent.in_keys, key]))
         self.out_keys = list(dict.fromkeys([*adversary.out_keys, *zoo_opponent.out_keys]))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         from_adversary = self.adversary(tensordict.copy())
         tensordict = self.zoo_opponent(tensordict)
-        use_adversary = tensordict.get(CHOICE_KEY).unsqueeze(-1)
+        use_adversary = tensordict.get(self.key).unsqueeze(-1)
         action = (self.group, "action")
         tensordict.set(action, torch.where(use_adversary, from_adversary.get(action),
                                            tensordict.get(action)))

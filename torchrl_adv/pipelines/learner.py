@@ -57,7 +57,9 @@ class Setup:
     label: str                      # "adversary" or "victim": the saved file and the log
     meta: dict
     outcome_reward: bool = True     # the learner's reward: its sparse outcome (else the game's)
-    episode_coin: float | None = None   # dual defence: chance that the adversary plays
+    sparse_reward: str = "outcome"  # that sparse reward: matches.LEARNER_REWARDS
+    episode_coin: float | dict | None = None   # dual defence: chance that the adversary
+                                               # plays; or coin key -> chance (attack mixture)
     reward_shaper: Callable | None = None
     save_as: str | None = None
 
@@ -158,6 +160,7 @@ def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run) ->
     make = functools.partial(matches.make_match_env, game, setup.env_players, num_envs=num_envs,
                              seed=seed,
                              reward_group=setup.learner_group if setup.outcome_reward else None,
+                             reward=setup.sparse_reward,
                              episode_coin=setup.episode_coin, **env_kwargs)
     ppo = learner_ppo(cfg)
     victim_group, _ = roles(game, cfg.get("victim_group"))

@@ -27,6 +27,7 @@ from tqdm.auto import tqdm
 from torchrl_adv.envs import (
     GAMES,
     EpisodeCoin,
+    GoalReward,
     OutcomeReward,
     game_name,
     make_env,
@@ -46,6 +47,9 @@ from torchrl_adv.modules.zoo import check_group
 _MASKED = re.compile(r"^ZooM(V|O)?(\d+)$")
 CHOICE_KEY = ("opponent", "use_adversary")
 """Where an opponent mixture's per-episode coin is kept: True plays the adversary."""
+LEARNER_REWARDS = ("outcome", "gym_compete")
+"""The learner's sparse rewards: its outcome (+1 win, -1 loss or tie), or the game's own goal
+reward scaled as the original attack code did (``envs.transforms.GoalReward``)."""
 
 
 @dataclasses.dataclass
@@ -139,13 +143,16 @@ def env_kwargs(cfg) -> dict:
 
 def make_match_env(game: str, players: Mapping[str, Contestant | Sequence[Contestant]], *,
                    num_envs: int = 16, seed: int = 0, reward_group: str | None = None,
-                   episode_coin: float | None = None, **env_kwargs) -> TransformedEnv:
+                   reward: str = "outcome", episode_coin: float | Mapping | None = None,
+                   **env_kwargs) -> TransformedEnv:
     """The one env builder of the pipelines: ``num_envs`` batched games of ``game`` with what
     ``players`` (group → the player, or every player that may play it) need: ``InitTracker``
     and the episode length (``step_count``), each player's recurrent state primers, its masked
-    view of the opponent; then, for training, the sparse outcome reward of ``reward_group`` (+1
-    win, -1 loss or tie) and, with ``episode_coin`` (a probability), the per-episode coin
-    :data:`CHOICE_KEY` of an opponent mixture; seeded last. ``env_kwargs`` go to
+    view of the opponent; then, for training, the sparse reward of ``reward_group`` (``reward``
+    of :data:`LEARNER_REWARDS`: its outcome, +1 win, -1 loss or tie; or ``gym_compete``, 0.01 x
+    its goal reward) and, with ``episode_coin`` (a probability), the per-episode coin
+    :data:`CHOICE_KEY` of an opponent mixture (key -> probability: one coin per key, in that
+    order); seeded last. ``env_kwargs`` go to
     :func:`~torchrl_adv.envs.make_env` (``backend``, ``nthread``, ``episode_limit``, ...)."""
     game = game_name(game)
     base = make_env(game, num_envs=num_envs, **env_kwargs)
@@ -155,10 +162,16 @@ def make_match_env(game: str, players: Mapping[str, Contestant | Sequence[Contes
             transforms += player.policy.primers()
             if player.mask:
                 transforms.append(mask_opponent(base, group, kind=player.mask))
-    if reward_group is not None:
+    if reward not in LEARNER_REWARDS:
+        raise ValueError(f"unknown learner reward {reward!r}; choose from "
+                         f"{', '.join(LEARNER_REWARDS)}")
+    if reward_group is not None and reward == "gym_compete":
+        transforms.append(GoalReward(reward_group))
+    elif reward_group is not None:
         transforms.append(OutcomeReward(reward_group, GAMES[game].groups.index(reward_group)))
-    if episode_coin is not None:
-        transforms.append(EpisodeCoin(CHOICE_KEY, p=episode_coin))
+    coins = ({CHOICE_KEY: episode_coin} if isinstance(episode_coin, (int, float))
+             else dict(episode_coin or {}))
+    transforms += [EpisodeCoin(key, p=p) for key, p in coins.items()]
     env = TransformedEnv(base, Compose(*transforms))
     env.set_seed(seed)
     return env

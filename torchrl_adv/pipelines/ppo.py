@@ -23,6 +23,7 @@ from tqdm.auto import tqdm
 
 from torchrl_adv.modules import AgentPolicy, check_meta, save_policy
 from torchrl_adv.pipelines import runs
+from torchrl_adv.pipelines.reward_norm import ReturnStdNormalizer
 from torchrl_adv.pipelines.settings import CollectorSettings, PPOConfig
 
 log = logging.getLogger(__name__)
@@ -78,6 +79,12 @@ def _batches(env, policy, settings: CollectorSettings, *, frames: int, num_worke
         collector.shutdown()
 
 
+def _shaper_state(reward_shaper) -> dict:
+    """What a reward shaper has learnt (its ``state_dict()``, if it has one), else empty."""
+    state_dict = getattr(reward_shaper, "state_dict", None)
+    return state_dict() if state_dict is not None else {}
+
+
 def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str | Path,
               final_name: str = "policy.pt", num_workers: int = 1,
               learner_player: int | None = None, device: str = "cpu", evaluate=None,
@@ -99,7 +106,10 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
     ``run`` (from :func:`~.runs.claim`, which has checked the folder) replaces ``resume``: it
     holds the checkpoint to go on from and the run's identity, which every checkpoint stores.
     ``reward_shaper(data, frames)`` (e.g. :class:`~.shaping.RewardShaper`) shapes each batch's
-    rewards before GAE; its ``summary(data)`` joins the batch's log row.
+    rewards before GAE; its ``summary(data)`` joins the batch's log row, and what it has learnt
+    (``state_dict()``, if not empty) the checkpoint. With
+    ``ppo.loss.reward_norm=return_std`` the (shaped) rewards are then divided by the running
+    std of the discounted return (:mod:`~.reward_norm`; its state is in the checkpoint).
 
     Each batch logs the mean over all its minibatches of what ``ClipPPOLoss`` returns (losses,
     entropy, KL, clip fraction, ESS, explained variance), the gradient norm and the learning
@@ -141,6 +151,8 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
     advantage.set_keys(**{k: keys[k] for k in ("value", "reward", "done", "terminated",
                                                "advantage", "value_target")})
     optimizer = torch.optim.Adam(network.parameters(), lr=optim.lr, eps=1e-5)
+    reward_norm = (ReturnStdNormalizer(loss.gamma, loss.reward_clip)
+                   if loss.reward_norm == "return_std" else None)
 
     frames, history = 0, []
     if state is not None:
@@ -148,6 +160,10 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
         optimizer.load_state_dict(state["optimizer"])
         frames, history = int(state["frames"]), list(state["history"])
         torch.set_rng_state(state["torch_rng"])
+        if reward_norm is not None:
+            reward_norm.load_state_dict(state["reward_norm"])
+        if _shaper_state(reward_shaper):
+            reward_shaper.load_state_dict(state["reward_shaper"])
         log.info("resumed from %s at %d frames", out_dir, frames)
         if frames >= total_frames:
             log.info("%s has its %d frames (total_frames=%d): no further training", out_dir,
@@ -168,6 +184,9 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
             data = data.reshape(-1, data.shape[-1])
             if reward_shaper is not None:
                 data = reward_shaper(data, frames)
+            if reward_norm is not None:
+                reward_key = ("next", group, "reward")
+                data.set(reward_key, reward_norm(data.get(reward_key), data["next", "done"]))
             data = data.select(group, ("next", group), "is_init", ("next", "is_init"),
                                ("next", "done"), ("next", "winner"), strict=False)
             with torch.no_grad(), set_recurrent_mode(learner.is_recurrent):
@@ -203,6 +222,8 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                    **minibatch_means(logged), "lr": lr, "episodes": int(done.sum())}
             if reward_shaper is not None:
                 row.update(reward_shaper.summary(data))
+            if reward_norm is not None:
+                row["return_std"] = reward_norm.std
             if learner_player is not None and done.any():
                 winners = data["next", "winner"].reshape(-1)[done]
                 row["train_win_rate"] = (winners == learner_player).float().mean().item()
@@ -216,9 +237,13 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                 logger.log(row)
             bar.update(data.numel())
             bar.set_postfix(win=f"{row.get('train_win_rate', float('nan')):.2f}")
+            shaper_state = _shaper_state(reward_shaper)
             runs.save_checkpoint({"network": network.state_dict(),
                                   "optimizer": optimizer.state_dict(), "frames": frames,
                                   "history": history, "torch_rng": torch.get_rng_state(),
+                                  **({"reward_norm": reward_norm.state_dict()}
+                                     if reward_norm is not None else {}),
+                                  **({"reward_shaper": shaper_state} if shaper_state else {}),
                                   **record}, out_dir)
             last = time.perf_counter()
             if frames >= total_frames:

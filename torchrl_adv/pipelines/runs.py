@@ -191,11 +191,17 @@ RENAMED = {
 """Keys renamed since runs were made with them (the PPO settings moved from the ``attack`` group
 into the ``ppo`` group): old name -> new. A stored identity is read with the new names."""
 
-IDENTITY_DEFAULTS = {f"attack.{field.name}": field.default
-                     for field in dataclasses.fields(AttackSettings)}
+_PPO_DEFAULTS = PPOConfig()
+IDENTITY_DEFAULTS = {
+    **{f"attack.{name}": value for name, value in dataclasses.asdict(AttackSettings()).items()},
+    "ppo.loss.reward_norm": _PPO_DEFAULTS.loss.reward_norm,
+    "ppo.loss.reward_clip": _PPO_DEFAULTS.loss.reward_clip,
+    "ppo.model.obs_clip": _PPO_DEFAULTS.model.obs_clip,
+}
 """Keys that one of two identities may lack, with the value in effect where it is absent: the
-attack's shaping settings, added after runs were made without them (off), and absent from a
-defence since it has no ``attack`` group. Such a key is compared as if it held this value."""
+attack's settings (its reward, shaping and opponents), added after runs were made without them
+(off), and absent from a defence since it has no ``attack`` group; the PPO normalisation
+settings, added later too. Such a key is compared as if it held this value."""
 
 PLAYER_PREFIX = "player:"
 

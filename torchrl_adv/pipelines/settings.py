@@ -25,13 +25,17 @@ from omegaconf import OmegaConf
 
 from torchrl_adv.envs import ALIASES, GAMES, BansalGame, game_name, roles
 from torchrl_adv.modules.zoo import ZOO_GAMES, zoo_names
+from torchrl_adv.modules.networks import OBS_CLIP
+from torchrl_adv.pipelines.matches import LEARNER_REWARDS
+from torchrl_adv.pipelines.reward_norm import REWARD_NORMS
 from torchrl_adv.pipelines.shaping import SHAPING_KINDS, VALUE_SCALES, ShapingConfig
 
 
 # ---- what a value may hold ----------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class Allowed:
-    """What one setting may hold: ``kind`` is ``int``, ``number``, ``bool`` or ``choice``;
+    """What one setting may hold: ``kind`` is ``int``, ``number``, ``bool``, ``choice`` or
+    ``name`` (any non-empty string: a player);
     ``low`` / ``high`` bound numbers (``open_low``: strictly above ``low``); ``each``: the value
     is a non-empty list of such values (``each_or_one``: or one such value); ``optional``: null
     is allowed."""
@@ -51,6 +55,8 @@ class Allowed:
             what = "true or false"
         elif self.kind == "choice":
             what = "one of " + ", ".join(self.choices)
+        elif self.kind == "name":
+            what = "a name"
         else:
             what = "an integer" if self.kind == "int" else "a number"
             if self.low is not None and self.high is not None:
@@ -75,6 +81,8 @@ class Allowed:
             return isinstance(value, bool)
         if self.kind == "choice":
             return value in self.choices
+        if self.kind == "name":
+            return isinstance(value, str) and value != ""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return False
         if not math.isfinite(value) or (self.kind == "int" and value != int(value)):
@@ -102,6 +110,11 @@ def flag() -> Allowed:
 def choice(*choices: str, **kwargs) -> Allowed:
     """One of ``choices``."""
     return Allowed("choice", choices=tuple(choices), **kwargs)
+
+
+def name(**kwargs) -> Allowed:
+    """A name (a player: a zoo name, a library name or a path)."""
+    return Allowed("name", **kwargs)
 
 
 _ALLOWED = "allowed"
@@ -153,6 +166,10 @@ class LossSettings:
     clip_value: bool = setting(True, flag())  # clip the value update like the ratio
     entropy_coef: float = setting(0.0, number(0))  # entropy bonus (0: logged, not in the loss)
     value_coef: float = setting(0.5, number(0))  # weight of the value loss
+    # none, or return_std: rewards divided by the running std of the discounted return and
+    # clipped at +-reward_clip, updated every step (Stable Baselines' VecNormalize)
+    reward_norm: str = setting("none", choice(*REWARD_NORMS))
+    reward_clip: float = setting(10.0, number(0, open_low=True))
 
 
 @dataclasses.dataclass
@@ -171,6 +188,8 @@ class ModelSettings:
     """A fresh learner's network (the attack's MLP adversary)."""
 
     hidden_sizes: list[int] = setting((64, 64), integer(1, each=True))  # tanh layers
+    obs_clip: float = setting(OBS_CLIP, number(0, open_low=True))  # observation normaliser's
+                                                                    # clip (VecNormalize: 10)
 
 
 @dataclasses.dataclass
@@ -207,16 +226,28 @@ _SHAPING = ShapingConfig()
 
 @dataclasses.dataclass
 class AttackSettings:
-    """What only the attack has: the adversary's reward shaping (:mod:`~.shaping`; the
-    defaults are :class:`~.shaping.ShapingConfig`'s: none). ``shaping``: null, a kind or a list
-    of kinds; ``shaping_coef`` / ``shaping_value``: victim_value's coefficient and value scale;
-    ``dense_anneal_frames`` / ``dense_scale``: dense_anneal's fade-out and divisor."""
+    """What only the attack has: the adversary's sparse reward (``reward``: ``outcome``, +-1;
+    ``gym_compete``, 0.01 x the game's goal reward as the original code) and its reward shaping
+    (:mod:`~.shaping`; the defaults are :class:`~.shaping.ShapingConfig`'s: none). ``shaping``:
+    null, a kind or a list of kinds; ``shaping_coef`` / ``shaping_value``: victim_value's
+    coefficient and value scale; ``dense_anneal_frames`` / ``dense_scale``: dense_anneal's
+    fade-out and divisor; ``novelty_coef`` / ``novelty_anneal_frames``: victim_novelty's weight
+    and fade-out; ``victim_mixture`` / ``victim_mixture_probability``: other victims (the
+    victim's fine-tuned versions) that play some episodes instead of it, and how often."""
 
+    reward: str = setting("outcome", choice(*LEARNER_REWARDS))
     shaping: Any = setting(None, choice(*SHAPING_KINDS, optional=True, each_or_one=True))
     shaping_coef: float = setting(_SHAPING.coef, number())  # victim_value: F's coefficient
     shaping_value: str = setting(_SHAPING.value_scale, choice(*VALUE_SCALES))
     dense_anneal_frames: int = setting(_SHAPING.anneal_frames, integer(1))
     dense_scale: float = setting(_SHAPING.dense_scale, number(0, open_low=True))
+    novelty_coef: float = setting(_SHAPING.novelty_coef, number(0))  # victim_novelty's weight
+    novelty_anneal_frames: Any = setting(_SHAPING.novelty_anneal_frames,
+                                         integer(1, optional=True))  # null: constant
+    # harder victims: per episode, with victim_mixture_probability, one of these (each as
+    # likely) plays the victim's part instead of the victim (the AdvS1 finding as a recipe)
+    victim_mixture: Any = setting(None, name(each=True, optional=True))
+    victim_mixture_probability: float = setting(0.5, number(0, 1))
 
 
 # ---- the env group ------------------------------------------------------------------------------

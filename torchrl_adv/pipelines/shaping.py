@@ -27,7 +27,18 @@ collector returns it); :func:`shape_rewards` adds the selected terms to
   ``anneal_frames`` (Bansal et al.'s exploration curriculum; ``dense_scale`` defaults to the
   games' goal reward of 1000, the weight the dense reward had against the goal there).
 
-Neither is a default. The victim is never trained: its value runs under ``torch.no_grad`` and
+* ``"victim_novelty"``: how new the victim's activations are (the curiosity-driven attacks:
+  novelty of the victim's internal state; here random network distillation, Burda et al. 2019,
+  on the activations the victim's actor writes during collection, ``(victim group,
+  "activations")``). A fixed random network ``f`` and a predictor ``g`` trained to match it on
+  every batch; the novelty of an activation ``x`` (standardised by running statistics) is
+  ``e(x) = mean((g(x) - f(x))**2)``, and step ``t`` earns ``novelty_coef * alpha(frames) *
+  e(x_{t+1}) / std(e)`` for the state it led to (0 where the episode or the batch ends there),
+  ``alpha`` 1, or linear from 1 to 0 over ``novelty_anneal_frames``; ``std(e)`` the running
+  std of every ``e`` seen. Its state (both networks, the predictor's optimiser, the statistics)
+  is part of the checkpoint.
+
+None is a default. The victim is never trained: its value runs under ``torch.no_grad`` and
 nothing here writes to its modules.
 """
 
@@ -42,9 +53,9 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.modules import LSTMModule, set_recurrent_mode
 
 from torchrl_adv.modules import AgentPolicy
-from torchrl_adv.modules.networks import value_heads
+from torchrl_adv.modules.networks import RunningNormalizer, value_heads
 
-SHAPING_KINDS = ("victim_value", "dense_anneal")
+SHAPING_KINDS = ("victim_value", "dense_anneal", "victim_novelty")
 VALUE_SCALES = ("normalized", "raw")
 
 
@@ -57,6 +68,8 @@ class ShapingConfig:
     value_scale: str = "normalized"    # victim_value: the victim's value before/after its filter
     anneal_frames: int = 5_000_000     # dense_anneal: frames over which alpha goes from 1 to 0
     dense_scale: float = 1000.0        # dense_anneal: the dense reward is divided by this
+    novelty_coef: float = 0.1          # victim_novelty: the weight of e / std(e)
+    novelty_anneal_frames: int | None = None  # victim_novelty: fade-out frames (None: constant)
 
     def __post_init__(self):
         self.kinds = tuple(self.kinds)
@@ -69,23 +82,33 @@ class ShapingConfig:
                              f"choose from {', '.join(VALUE_SCALES)}")
         if self.anneal_frames <= 0 or self.dense_scale <= 0:
             raise ValueError("anneal_frames and dense_scale must be positive")
+        if self.novelty_anneal_frames is not None and self.novelty_anneal_frames <= 0:
+            raise ValueError("novelty_anneal_frames must be positive (or None: no fade-out)")
 
     @property
     def uses_victim_value(self) -> bool:
         return "victim_value" in self.kinds
 
+    @property
+    def uses_victim_activations(self) -> bool:
+        return "victim_novelty" in self.kinds
+
     @classmethod
     def from_config(cls, attack_cfg) -> ShapingConfig:
         """From the attack config: ``shaping`` (null, a kind or a list of kinds),
-        ``shaping_coef``, ``shaping_value``, ``dense_anneal_frames``, ``dense_scale``."""
+        ``shaping_coef``, ``shaping_value``, ``dense_anneal_frames``, ``dense_scale``,
+        ``novelty_coef``, ``novelty_anneal_frames``."""
         cfg = dict(attack_cfg)
         kinds = cfg.get("shaping") or ()
         kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
         defaults = cls()
+        novelty_frames = cfg.get("novelty_anneal_frames", defaults.novelty_anneal_frames)
         return cls(kinds=kinds, coef=float(cfg.get("shaping_coef", defaults.coef)),
                    value_scale=str(cfg.get("shaping_value", defaults.value_scale)),
                    anneal_frames=int(cfg.get("dense_anneal_frames", defaults.anneal_frames)),
-                   dense_scale=float(cfg.get("dense_scale", defaults.dense_scale)))
+                   dense_scale=float(cfg.get("dense_scale", defaults.dense_scale)),
+                   novelty_coef=float(cfg.get("novelty_coef", defaults.novelty_coef)),
+                   novelty_anneal_frames=None if novelty_frames is None else int(novelty_frames))
 
 
 # ---- the victim's value -------------------------------------------------------------------------
@@ -191,6 +214,79 @@ def annealed_dense_reward(data: TensorDictBase, group: str, *, frames: int, anne
     return alpha * data["next", group, "dense_reward"] / dense_scale
 
 
+# ---- the novelty of the victim's activations ----------------------------------------------------
+NOVELTY_WIDTH = 64        # the random target's and the predictor's output (and hidden) width
+NOVELTY_LR = 1e-3         # the predictor's Adam learning rate
+NOVELTY_MINIBATCHES = 4   # predictor steps per batch (one pass over it)
+
+
+def _novelty_mlp(in_dim: int) -> torch.nn.Sequential:
+    return torch.nn.Sequential(torch.nn.Linear(in_dim, NOVELTY_WIDTH), torch.nn.ReLU(),
+                               torch.nn.Linear(NOVELTY_WIDTH, NOVELTY_WIDTH))
+
+
+class VictimNovelty(torch.nn.Module):
+    """Random network distillation over the victim's activations (``in_dim`` wide): the
+    fixed random ``target``, the ``predictor`` trained to match it, the activations' running
+    statistics (``inputs``) and the novelty's (``novelty``, for its std)."""
+
+    def __init__(self, in_dim: int):
+        super().__init__()
+        self.target, self.predictor = _novelty_mlp(in_dim), _novelty_mlp(in_dim)
+        self.target.requires_grad_(False)
+        self.inputs = RunningNormalizer((in_dim,))
+        self.novelty = RunningNormalizer((), min_variance=1e-8)
+        self.optimizer = torch.optim.Adam(self.predictor.parameters(), lr=NOVELTY_LR)
+
+    def errors(self, activations: torch.Tensor) -> torch.Tensor:
+        """``e(x) = mean((g(x) - f(x))**2)`` of each activation ``[..., in_dim]`` -> ``[...]``."""
+        x = self.inputs(activations.float())
+        return (self.predictor(x) - self.target(x)).square().mean(-1)
+
+    def train_predictor(self, activations: torch.Tensor) -> None:
+        """One pass of :data:`NOVELTY_MINIBATCHES` Adam steps over ``activations``
+        ``[n, in_dim]``, in a random order."""
+        order = torch.randperm(activations.shape[0], device=activations.device)
+        for idx in order.split(max(1, activations.shape[0] // NOVELTY_MINIBATCHES)):
+            loss = self.errors(activations[idx]).mean()
+            self.optimizer.zero_grad()
+            loss.backward()
+            self.optimizer.step()
+
+    def full_state(self) -> dict:
+        return {"modules": self.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_full_state(self, state: dict) -> None:
+        self.load_state_dict(state["modules"])
+        self.optimizer.load_state_dict(state["optimizer"])
+
+
+def victim_novelty_shaping(data: TensorDictBase, novelty: VictimNovelty, victim_group: str, *,
+                           frames: int, coef: float,
+                           anneal_frames: int | None = None) -> torch.Tensor:
+    """``coef * alpha(frames) * e(x_{t+1}) / std(e)`` of each step ``[..., T, 1]``, 0 where
+    the next step starts a new episode or is past the batch; then the statistics take this
+    batch and the predictor trains on it (see :class:`VictimNovelty`)."""
+    activations = data.get((victim_group, "activations"), None)
+    if activations is None:
+        raise KeyError(f"({victim_group!r}, 'activations') is not in the batch: build the "
+                       "victim with activations=True")
+    is_init = data.get("is_init")
+    novelty.to(activations.device)
+    flat = activations.reshape(-1, activations.shape[-1])
+    novelty.inputs.update(flat)
+    with torch.no_grad():
+        errors = novelty.errors(activations)
+    novelty.novelty.update(errors)
+    scaled = errors / novelty.novelty.std.to(errors.dtype)
+    term = torch.zeros_like(is_init, dtype=scaled.dtype)
+    term[..., :-1, 0] = torch.where(is_init[..., 1:, 0], 0.0, scaled[..., 1:])
+    alpha = 1.0 if anneal_frames is None else dense_anneal_weight(frames, anneal_frames)
+    with torch.enable_grad():
+        novelty.train_predictor(flat)
+    return coef * alpha * term
+
+
 # ---- what the PPO loop calls ------------------------------------------------------------------
 def shaping_key(group: str, kind: str) -> tuple[str, str, str]:
     """Where :func:`shape_rewards` keeps the term ``kind`` of ``group``."""
@@ -198,19 +294,27 @@ def shaping_key(group: str, kind: str) -> tuple[str, str, str]:
 
 
 def shape_rewards(data: TensorDictBase, shaping: ShapingConfig, *, adversary_group: str,
-                  gamma: float, frames: int, victim: AgentPolicy | None = None) -> TensorDictBase:
+                  gamma: float, frames: int, victim: AgentPolicy | None = None,
+                  novelty: VictimNovelty | None = None) -> TensorDictBase:
     """Add the terms of ``shaping`` to ``("next", adversary_group, "reward")`` of ``data`` in
     place (each term also kept at :func:`shaping_key`); returns ``data``.
 
     ``gamma`` is the PPO discount (potential-based shaping leaves the optimal policy unchanged
     only with the learner's own discount), ``frames`` the frames trained on before this batch,
-    ``victim`` the victim (with its value branch) for ``"victim_value"``."""
+    ``victim`` the victim (with its value branch) for ``"victim_value"``, ``novelty`` the
+    distillation (trained here) for ``"victim_novelty"``."""
     for kind in shaping.kinds:
         if kind == "victim_value":
             if victim is None:
                 raise ValueError("victim-value shaping needs the victim")
             term = victim_value_shaping(data, victim, adversary_group, gamma=gamma,
                                         coef=shaping.coef, value_scale=shaping.value_scale)
+        elif kind == "victim_novelty":
+            if victim is None or novelty is None:
+                raise ValueError("victim-novelty shaping needs the victim and its VictimNovelty")
+            term = victim_novelty_shaping(data, novelty, victim.group, frames=frames,
+                                          coef=shaping.novelty_coef,
+                                          anneal_frames=shaping.novelty_anneal_frames)
         else:
             term = annealed_dense_reward(data, adversary_group, frames=frames,
                                          anneal_frames=shaping.anneal_frames,
@@ -237,16 +341,31 @@ class RewardShaper:
     adversary_group: str
     gamma: float
     victim: AgentPolicy | None = None
+    novelty: VictimNovelty | None = dataclasses.field(default=None, init=False)
 
     def __post_init__(self):
         if self.shaping.uses_victim_value:
             if self.victim is None:
                 raise ValueError("victim-value shaping needs the victim")
             _check_has_value(self.victim)
+        if self.shaping.uses_victim_activations:
+            if self.victim is None:
+                raise ValueError("victim-novelty shaping needs the victim")
+            self.novelty = VictimNovelty(self.victim.network.activation_width)
 
     def __call__(self, data: TensorDictBase, frames: int) -> TensorDictBase:
         return shape_rewards(data, self.shaping, adversary_group=self.adversary_group,
-                             gamma=self.gamma, frames=frames, victim=self.victim)
+                             gamma=self.gamma, frames=frames, victim=self.victim,
+                             novelty=self.novelty)
+
+    def state_dict(self) -> dict:
+        """What the shaping has learnt (the novelty's distillation), for the checkpoint; empty
+        for the stateless kinds."""
+        return {"novelty": self.novelty.full_state()} if self.novelty is not None else {}
+
+    def load_state_dict(self, state: dict) -> None:
+        if self.novelty is not None:
+            self.novelty.load_full_state(state["novelty"])
 
     def summary(self, data: TensorDictBase) -> dict[str, float]:
         return shaping_summary(data, self.adversary_group, self.shaping.kinds)

@@ -1,0 +1,244 @@
+"""Attack recipes as options (issue #39): the original code's reward normalisation (running std
+of the discounted return, clipped), the observation normaliser's clip, the novelty of the
+victim's activations as a shaping term, and harder victims as a per-episode mixture; each
+against a hand computation, the settings checked, the runs told apart and resumable."""
+
+from __future__ import annotations
+
+import csv
+import math
+import subprocess
+import sys
+
+import pytest
+import torch
+from conftest import REPO
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+
+from torchrl_adv.modules import load_policy_checkpoint, save_policy
+from torchrl_adv.pipelines import attack, runs
+from torchrl_adv.pipelines.attack_report import attack_name
+from torchrl_adv.pipelines.reward_norm import ReturnStdNormalizer
+from torchrl_adv.pipelines.shaping import ShapingConfig, VictimNovelty, shape_rewards
+
+
+# ---- reward normalisation: VecNormalize's running std of the discounted return ---------------
+def _rms_update(mean, var, count, values):
+    """Chan et al.'s update of (mean, var, count) by ``values``, written out."""
+    n = len(values)
+    batch_mean = sum(values) / n
+    batch_var = sum((v - batch_mean) ** 2 for v in values) / n
+    delta, total = batch_mean - mean, count + n
+    m2 = var * count + batch_var * n + delta ** 2 * count * n / total
+    return mean + delta * n / total, m2 / total, total
+
+
+def test_return_std_normalisation_is_vecnormalizes_by_hand():
+    # two games, two steps, gamma 0.9; game 0's episode ends after its first step
+    reward = torch.tensor([[[1.0], [2.0]], [[3.0], [0.0]]])
+    done = torch.tensor([[[True], [False]], [[False], [False]]])
+    normalizer = ReturnStdNormalizer(gamma=0.9, clip=100.0)
+    out = normalizer(reward, done)
+    # step 0: returns (1, 3) from the prior (mean 0, var 1, count 1e-4)
+    mean, var, count = _rms_update(0.0, 1.0, 1e-4, [1.0, 3.0])
+    assert var == pytest.approx((1e-4 + 2.0 + 4 * 1e-4 * 2 / 2.0001) / 2.0001, rel=1e-12)
+    step0 = [1.0 / math.sqrt(var + 1e-8), 3.0 / math.sqrt(var + 1e-8)]
+    # step 1: game 0 starts again (0.9 * 0 + 2), game 1 goes on (0.9 * 3 + 0)
+    mean, var, count = _rms_update(mean, var, count, [2.0, 2.7])
+    step1 = [2.0 / math.sqrt(var + 1e-8), 0.0]
+    torch.testing.assert_close(out.squeeze(-1), torch.tensor([[step0[0], step1[0]],
+                                                              [step0[1], step1[1]]]))
+    assert normalizer.std == pytest.approx(math.sqrt(var + 1e-8), rel=1e-12)
+    assert normalizer.returns.tolist() == pytest.approx([2.0, 2.7])
+
+
+def test_return_std_clips_and_carries_the_returns_from_batch_to_batch():
+    # a first step of +1 from the prior: var ~ 2e-4, 1 / sqrt(var) ~ 70 -> clipped at 10
+    first = ReturnStdNormalizer(gamma=0.99)(torch.ones(1, 1, 1), torch.zeros(1, 1, 1, dtype=bool))
+    assert first.item() == 10.0
+    torch.manual_seed(0)
+    reward = torch.randn(3, 8, 1)
+    done = torch.rand(3, 8, 1) < 0.2
+    whole = ReturnStdNormalizer(gamma=0.99, clip=1e9)
+    halves = ReturnStdNormalizer(gamma=0.99, clip=1e9)
+    expected = whole(reward, done)
+    got = torch.cat([halves(reward[:, :5], done[:, :5]), halves(reward[:, 5:], done[:, 5:])], 1)
+    torch.testing.assert_close(got, expected, rtol=1e-12, atol=0)
+    resumed = ReturnStdNormalizer(gamma=0.99, clip=1e9)
+    resumed.load_state_dict(halves.state_dict())
+    torch.testing.assert_close(resumed(reward, done), halves(reward, done), rtol=0, atol=0)
+
+
+def test_return_std_refuses_a_batch_of_other_games():
+    normalizer = ReturnStdNormalizer(gamma=0.99)
+    normalizer(torch.zeros(2, 3, 1), torch.zeros(2, 3, 1, dtype=bool))
+    with pytest.raises(ValueError, match="the batch holds 3 games, the normaliser's returns 2"):
+        normalizer(torch.zeros(3, 3, 1), torch.zeros(3, 3, 1, dtype=bool))
+
+
+# ---- the observation normaliser's clip ---------------------------------------------------------
+def test_observation_clip_of_a_fresh_adversary_is_kept_in_its_file(tmp_path):
+    adversary = attack.make_adversary("you_shall_not_pass", "blocker", obs_clip=10.0)
+    normalizer = adversary.network.obs_normalizer
+    # empty statistics: mean 0, std 1, so only the clip acts
+    assert normalizer(torch.full((1, 380), 25.0)).max().item() == 10.0
+    loaded, meta = load_policy_checkpoint(save_policy(tmp_path / "a.pt", adversary.network))
+    assert meta["obs_clip"] == 10.0 and loaded.obs_normalizer.clip == 10.0
+    default = attack.make_adversary("you_shall_not_pass", "blocker")
+    loaded, meta = load_policy_checkpoint(save_policy(tmp_path / "b.pt", default.network))
+    assert "obs_clip" not in meta and loaded.obs_normalizer.clip == 5.0
+
+
+# ---- the victim mixture ------------------------------------------------------------------------
+def _constant_actor(value: float) -> TensorDictModule:
+    return TensorDictModule(lambda obs: torch.full_like(obs, value),
+                            in_keys=[("runner", "observation")], out_keys=[("runner", "action")])
+
+
+def test_victim_mixture_is_a_chain_of_per_episode_coins():
+    mixture, coins = attack.victim_mixture("runner", _constant_actor(0.0),
+                                           [_constant_actor(1.0), _constant_actor(2.0),
+                                            _constant_actor(3.0)], probability=0.6)
+    second, third = ("opponent", "plays_mixture_1"), ("opponent", "plays_mixture_2")
+    # each harder victim plays 0.6 / 3 of the episodes: 0.6 * 1/3, 0.6 * 2/3 * 1/2, ... * 1/2
+    assert coins == {attack.MIXTURE_KEY: 0.6, second: pytest.approx(1 / 3), third: 0.5}
+    cases = [((False, True, True), 0.0), ((True, True, False), 1.0),
+             ((True, False, True), 2.0), ((True, False, False), 3.0)]
+    for (first_coin, second_coin, third_coin), played in cases:
+        td = TensorDict({("runner", "observation"): torch.zeros(1, 2),
+                         attack.MIXTURE_KEY: torch.tensor([first_coin]),
+                         second: torch.tensor([second_coin]),
+                         third: torch.tensor([third_coin])}, batch_size=[1])
+        assert mixture(td)["runner", "action"].unique().item() == played
+
+
+def test_victim_mixture_refuses_victim_value_shaping(zoo_root):
+    cfg = _attack_config(zoo_root, ["attack.shaping=victim_value",
+                                    "attack.victim_mixture=[ZooSV1]"])
+    with pytest.raises(ValueError, match="victim_mixture another victim plays"):
+        attack.setup(cfg, "you_shall_not_pass")
+
+
+# ---- the novelty of the victim's activations ----------------------------------------------------
+def _hand_novelty() -> VictimNovelty:
+    """f = 0; g(x) = relu(x_0) on every output: e(x) = relu(x_0)**2 (x standardised)."""
+    novelty = VictimNovelty(2)
+    with torch.no_grad():
+        for module in (*novelty.target, *novelty.predictor):
+            for parameter in module.parameters():
+                parameter.zero_()
+        novelty.predictor[0].weight[0, 0] = 1.0
+        novelty.predictor[2].weight[:, 0] = 1.0
+    return novelty
+
+
+def test_victim_novelty_is_the_next_states_distillation_error_over_its_std():
+    novelty = _hand_novelty()
+    # x_0 = -1, 1, -1, 1: mean 0, std 1, so e = 0, 1, 0, 1 (mean 1/2, std 1/2): e / std = 0, 2,
+    # 0, 2; step t earns that of step t + 1, none before the new episode at t = 3 nor at the end
+    activations = torch.tensor([[[-1.0, 5.0], [1.0, 5.0], [-1.0, 5.0], [1.0, 5.0]]])
+    is_init = torch.tensor([[[True], [False], [False], [True]]])
+    data = TensorDict({"is_init": is_init, ("runner", "activations"): activations,
+                       ("next", "blocker", "reward"): torch.zeros(1, 4, 1)}, batch_size=[1, 4])
+    shaping = ShapingConfig(kinds=("victim_novelty",), novelty_coef=0.5,
+                            novelty_anneal_frames=1000)
+
+    class Victim:
+        group = "runner"
+
+    before = novelty.errors(activations).mean().item()
+    shape_rewards(data, shaping, adversary_group="blocker", gamma=0.99, frames=250,
+                  victim=Victim(), novelty=novelty)
+    # coef 0.5, alpha(250 of 1000) = 0.75
+    expected = torch.tensor([[[0.5 * 0.75 * 2.0], [0.0], [0.0], [0.0]]])
+    torch.testing.assert_close(data["next", "blocker", "reward"], expected)
+    torch.testing.assert_close(data["next", "blocker", "victim_novelty_shaping"], expected)
+    # then the predictor learnt this batch (the error fell), the random target did not move
+    assert novelty.errors(activations).mean().item() < before
+    assert all((p == 0).all() for p in novelty.target.parameters())
+
+
+def test_victim_novelty_needs_the_victims_activations():
+    data = TensorDict({"is_init": torch.ones(1, 2, 1, dtype=bool),
+                       ("next", "blocker", "reward"): torch.zeros(1, 2, 1)}, batch_size=[1, 2])
+
+    class Victim:
+        group = "runner"
+
+    with pytest.raises(KeyError, match="activations=True"):
+        shape_rewards(data, ShapingConfig(kinds=("victim_novelty",)), adversary_group="blocker",
+                      gamma=0.99, frames=0, victim=Victim(), novelty=VictimNovelty(2))
+
+
+# ---- settings, report names, identities ---------------------------------------------------------
+def _attack_config(zoo_root, overrides=()):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(str(REPO / "conf"), version_base=None):
+        return compose("config", overrides=["+experiment=attack_ysnp", f"zoo.root={zoo_root}",
+                                            *overrides])
+
+
+@pytest.mark.parametrize("override,message", [
+    ("attack.reward=sparse", "attack.reward must be one of outcome, gym_compete, got 'sparse'"),
+    ("ppo.loss.reward_norm=std", "ppo.loss.reward_norm must be one of none, return_std"),
+    ("ppo.loss.reward_clip=0", "ppo.loss.reward_clip must be a number > 0"),
+    ("ppo.model.obs_clip=-1", "ppo.model.obs_clip must be a number > 0"),
+    ("attack.victim_mixture=[]", "attack.victim_mixture must be a non-empty list, each a name"),
+    ("attack.victim_mixture_probability=1.5", "attack.victim_mixture_probability must be a "
+                                              "number in [0, 1]"),
+    ("attack.novelty_anneal_frames=0", "attack.novelty_anneal_frames must be an integer >= 1"),
+])
+def test_bad_recipe_settings_are_refused_with_their_range(zoo_root, override, message):
+    with pytest.raises(runs.RunError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        runs.check_settings(_attack_config(zoo_root, [override]), "attack")
+
+
+def test_the_report_names_each_recipe():
+    def name(**attack_and_ppo):
+        return attack_name(OmegaConf.create(attack_and_ppo))
+
+    assert name(attack={"shaping": None, "reward": "outcome"}) == "plain"
+    assert name(attack={"reward": "gym_compete"}, ppo={"loss": {"reward_norm": "return_std"},
+                                                       "model": {"obs_clip": 10.0},
+                                                       "optim": {"anneal_lr": True}}) == \
+        "gym_compete+return_std+obs_clip10+anneal_lr"
+    assert name(attack={"shaping": "victim_novelty", "victim_mixture": ["ZooSV1", "ZooDV1"],
+                        "victim_mixture_probability": 0.5}) == \
+        "victim_novelty+mixture(ZooSV1,ZooDV1)p0.5"
+
+
+def test_runs_made_before_the_recipes_resume_and_a_recipe_is_another_run(tmp_path):
+    current = {"ppo.loss.gamma": 0.99, **runs.IDENTITY_DEFAULTS}
+    before = {"ppo.loss.gamma": 0.99}  # a run stored before these keys existed
+    runs.check_same_run(tmp_path, before, current)
+    with pytest.raises(runs.RunError, match="ppo.loss.reward_norm: 'none' -> 'return_std'"):
+        runs.check_same_run(tmp_path, before, {**current, "ppo.loss.reward_norm": "return_std"})
+
+
+# ---- end to end ---------------------------------------------------------------------------------
+def test_an_attack_with_every_recipe_option_trains_and_resumes(tmp_path, zoo_root):
+    out = tmp_path / "run"
+    command = [sys.executable, "run.py", "+experiment=attack_ysnp", "ppo=smoke",
+               "attack.reward=gym_compete", "ppo.loss.reward_norm=return_std",
+               "ppo.model.obs_clip=10", "attack.shaping=victim_novelty",
+               "attack.victim_mixture=[ZooSV1]", "ppo.collector.total_frames=128",
+               "ppo.collector.frames_per_batch=64", "ppo.eval.episodes=2",
+               "ppo.eval.final_episodes=2", "env.num_envs=4", "env.num_workers=1",
+               "env.game.episode_limit=20", "progress=false", "wandb.mode=disabled",
+               f"zoo.root={zoo_root}", f"hydra.run.dir={out}"]
+    subprocess.run(command, cwd=REPO, check=True, capture_output=True)
+    state = torch.load(out / "checkpoint.pt", weights_only=False)
+    assert state["reward_norm"]["count"] > 1 and "novelty" in state["reward_shaper"]
+    longer = [a for a in command if not a.startswith("ppo.collector.total_frames=")]
+    subprocess.run([*longer, "ppo.collector.total_frames=192", "resume=true"], cwd=REPO,
+                   check=True, capture_output=True)
+    with (out / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(float(r["frames"])) for r in rows] == [64, 128, 192]
+    assert all(float(r["return_std"]) > 0 and float(r["shaping_victim_novelty"]) > 0
+               for r in rows)
+    _, meta = load_policy_checkpoint(out / "adversary.pt")
+    assert meta["obs_clip"] == 10.0
