@@ -9,6 +9,7 @@ from torchrl_adv.envs.torchrl_env import BansalEnv, TwoSidedEnv, make_env
 from torchrl_adv.envs.transforms import (
     MASK_KINDS,
     EpisodeCoin,
+    GoalReward,
     MaskOpponent,
     OutcomeReward,
     mask_opponent,
@@ -24,6 +25,7 @@ __all__ = [
     "ForeignGame",
     "BansalGame",
     "EpisodeCoin",
+    "GoalReward",
     "GameBatch",
     "MaskOpponent",
     "OutcomeReward",
