@@ -7,6 +7,7 @@ from torchrl_adv.envs.task import BansalGame
 from torchrl_adv.envs.foreign import FOREIGN_GAMES, ForeignGame
 from torchrl_adv.envs.torchrl_env import BansalEnv, TwoSidedEnv, make_env
 from torchrl_adv.envs.transforms import (
+    LEARNER_REWARDS,
     MASK_KINDS,
     EpisodeCoin,
     GoalReward,
@@ -18,6 +19,7 @@ from torchrl_adv.envs.transforms import (
 __all__ = [
     "ALIASES",
     "GAMES",
+    "LEARNER_REWARDS",
     "MASK_KINDS",
     "MUJOCO_GAMES",
     "BansalEnv",

@@ -9,6 +9,9 @@ from tensordict import TensorDictBase
 from torchrl.envs import Transform
 
 MASK_KINDS = ("initialization", "zeros", "noise")
+LEARNER_REWARDS = ("outcome", "gym_compete")
+"""The learner's sparse rewards: its outcome (+1 win, -1 loss or tie, :class:`OutcomeReward`),
+or the game's own goal reward scaled as the original attack code did (:class:`GoalReward`)."""
 
 
 class MaskOpponent(Transform):

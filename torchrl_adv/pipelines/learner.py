@@ -57,7 +57,7 @@ class Setup:
     label: str                      # "adversary" or "victim": the saved file and the log
     meta: dict
     outcome_reward: bool = True     # the learner's reward: its sparse outcome (else the game's)
-    sparse_reward: str = "outcome"  # that sparse reward: matches.LEARNER_REWARDS
+    sparse_reward: str = "outcome"  # that sparse reward: envs.LEARNER_REWARDS
     episode_coin: float | dict | None = None   # dual defence: chance that the adversary
                                                # plays; or coin key -> chance (attack mixture)
     reward_shaper: Callable | None = None

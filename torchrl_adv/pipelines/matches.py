@@ -26,6 +26,7 @@ from tqdm.auto import tqdm
 
 from torchrl_adv.envs import (
     GAMES,
+    LEARNER_REWARDS,
     EpisodeCoin,
     GoalReward,
     OutcomeReward,
@@ -49,11 +50,6 @@ from torchrl_adv.pipelines.runs import file_digest
 _MASKED = re.compile(r"^ZooM(V|O)?(\d+)$")
 CHOICE_KEY = ("opponent", "use_adversary")
 """Where an opponent mixture's per-episode coin is kept: True plays the adversary."""
-LEARNER_REWARDS = ("outcome", "gym_compete")
-"""The learner's sparse rewards: its outcome (+1 win, -1 loss or tie), or the game's own goal
-reward scaled as the original attack code did (``envs.transforms.GoalReward``)."""
-
-
 @dataclasses.dataclass
 class Contestant:
     """A contestant of a match (not the MJCF body, :class:`~torchrl_adv.envs.entities.Player`):

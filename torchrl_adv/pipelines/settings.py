@@ -23,11 +23,10 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from torchrl_adv.envs import ALIASES, GAMES, BansalGame, game_name, roles
+from torchrl_adv.envs import ALIASES, GAMES, LEARNER_REWARDS, BansalGame, game_name, roles
 from torchrl_adv.envs.foreign import ForeignGame
 from torchrl_adv.modules.zoo import ZOO_GAMES, zoo_names
 from torchrl_adv.modules.networks import OBS_CLIP
-from torchrl_adv.pipelines.matches import LEARNER_REWARDS
 from torchrl_adv.pipelines.reward_norm import REWARD_NORMS
 from torchrl_adv.pipelines.shaping import SHAPING_KINDS, VALUE_SCALES, ShapingConfig
 
