@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import importlib
 import os
-import signal
 import sys
-import threading
 
 import hydra
 from omegaconf import DictConfig
 
 import torchrl_adv.pipelines  # noqa: F401  (registers the config schema, quiets known noise)
+from torchrl_adv.pipelines import interrupts
 
 PIPELINES = {
     "score": "torchrl_adv.pipelines.score",
@@ -26,20 +25,17 @@ PIPELINES = {
 }
 
 
-def exit_on_sigterm(signum, frame):
-    """End the run as Ctrl-C ends it: its ``finally`` blocks run, so the run folder's lock is
-    released, collector workers are shut down and wandb closes. The last checkpoint is kept:
-    ``resume=true`` goes on from it."""
-    raise SystemExit(128 + signum)
+def resume_command() -> str:
+    """The command that goes on with this run (or multirun) where it stopped."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
 
-
-def stop_on_sigterm() -> None:
-    """Make SIGTERM (``kill``, ``timeout``, a cluster's time limit or preemption) end the run as
-    Ctrl-C does, unless a launcher has installed its own handler (kept) or runs the job off the
-    main thread (where Python cannot install one)."""
-    if threading.current_thread() is threading.main_thread() \
-            and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
-        signal.signal(signal.SIGTERM, exit_on_sigterm)
+    if not HydraConfig.initialized():  # stopped before Hydra had made the config
+        return interrupts.resume_command(sys.argv)
+    hydra_cfg = HydraConfig.get()
+    if hydra_cfg.mode == RunMode.MULTIRUN:
+        return interrupts.resume_command(sys.argv, "hydra.sweep.dir", hydra_cfg.sweep.dir)
+    return interrupts.resume_command(sys.argv, "hydra.run.dir", hydra_cfg.runtime.output_dir)
 
 
 @hydra.main(version_base=None, config_path="conf", config_name="config")
@@ -47,9 +43,9 @@ def main(cfg: DictConfig):
     if cfg.pipeline not in PIPELINES:
         sys.exit("Choose an experiment: python run.py +experiment=<name>, e.g. "
                  "+experiment=attack_kad or +experiment=score (see conf/experiment/).")
-    from torchrl_adv.pipelines.runs import RunError
+    from torchrl_adv.pipelines.runs import ResumableError, RunError
 
-    stop_on_sigterm()
+    interrupts.stop_on_signals()
     try:
         result = importlib.import_module(PIPELINES[cfg.pipeline]).run(cfg)
     except RunError as error:
@@ -57,11 +53,25 @@ def main(cfg: DictConfig):
         # the traceback).
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise
-        print(f"Error: {error}", file=sys.stderr)
+        resume = f" {resume_command()}" if isinstance(error, ResumableError) else ""
+        print(f"Error: {error}{resume}", file=sys.stderr)
         sys.exit(1)
+    except BaseException:
+        # Stopped by a signal, whatever a library made of it: one line, not its traceback.
+        if interrupts.received() is None or os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        interrupts.end_interrupted(resume_command())
+    if interrupts.received() is not None:  # swallowed on the way: the run still stops here
+        interrupts.end_interrupted(resume_command())
     # Sweepers that optimise (Optuna) read a number: the pipeline's objective.
     return result.get("objective", None) if isinstance(result, dict) else result
 
 
 if __name__ == "__main__":
-    main()
+    interrupts.stop_on_signals()
+    try:
+        main()
+    except interrupts.Interrupted:  # between the jobs of a multirun, or before the first
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        interrupts.end_interrupted(resume_command())

@@ -560,3 +560,101 @@ def test_a_launchers_own_sigterm_handler_is_kept():
     finally:
         signal.signal(signal.SIGTERM, before)
         sys.path.remove(str(REPO))
+
+
+# ---- issue 42: a full disk, non-finite weights, no zoo, a damaged run file -------------------
+def limit_file_size(size: int):
+    """A ``preexec_fn``: files of the child may not grow past ``size`` bytes (Python ignores
+    SIGXFSZ, so a write past it fails with EFBIG, as on a full disk it fails with ENOSPC)."""
+    import resource
+
+    return lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+
+
+def test_a_full_disk_during_a_checkpoint_write_says_so_and_keeps_the_previous_one(tmp_path,
+                                                                                  zoo_root):
+    folder = tmp_path / "run"
+    first = [*faulted_attack(folder, zoo_root, workers=1), f"ppo.collector.total_frames={BATCH}",
+             "ppo.eval.final_episodes=0"]
+    subprocess.run([sys.executable, "run.py", *first], cwd=REPO, check=True,
+                   capture_output=True, timeout=300)
+    checkpoint = (folder / "checkpoint.pt").read_bytes()
+    more = [*first, f"ppo.collector.total_frames={2 * BATCH}"]
+    full = subprocess.run([sys.executable, "run.py", *more], cwd=REPO, capture_output=True,
+                          text=True, timeout=300,
+                          preexec_fn=limit_file_size(len(checkpoint) // 2))
+    assert full.returncode == 1 and "Traceback" not in full.stderr, full.stderr[-3000:]
+    assert (f"could not write checkpoint {folder / 'checkpoint.pt'}: the disk is full or a "
+            "file-size limit was hit (File too large); the previous checkpoint is intact"
+            ) in full.stderr
+    assert full.stderr.strip().endswith("Free space and resume with: python run.py "
+                                        + " ".join(more) + " resume=true")
+    assert (folder / "checkpoint.pt").read_bytes() == checkpoint
+    assert not list(folder.glob("*.part")) and not (folder / runs.LOCK_NAME).exists()
+
+
+def nan_policy(library: Path, name: str = "Adv1") -> Path:
+    """A library policy of the YSNP blocker whose second layer's weights hold a NaN."""
+    network = make_trainable_policy("you_shall_not_pass", "blocker").network
+    with torch.no_grad():
+        tensor = dict(network.named_parameters())[name_of_second_weight(network)]
+        tensor[0, 0] = float("nan")
+    return save_policy(library / "you_shall_not_pass" / f"{name}.pt", network,
+                       {"group": "blocker"})
+
+
+def name_of_second_weight(network) -> str:
+    return [name for name, _ in network.named_parameters() if name.endswith("weight")][1]
+
+
+@pytest.mark.parametrize("pipeline,override", [("score", "opponent=Adv1"),
+                                               ("attack", "init_from=Adv1")])
+def test_a_policy_with_non_finite_weights_is_refused_naming_the_file_and_tensor(
+        pipeline, override, tmp_path, zoo_root):
+    library = tmp_path / "library"
+    path = nan_policy(library)
+    second = name_of_second_weight(make_trainable_policy("you_shall_not_pass", "blocker").network)
+    folder = tmp_path / "run"
+    with pytest.raises(RunError, match=re.escape(
+            f"{path} holds non-finite weights: {second} (1 of its")):
+        hydra_run([*SMALL[pipeline], override, f"zoo.library={library}"], folder, zoo_root)
+    assert list(folder.iterdir()) == []
+
+
+def test_a_checkpoint_with_non_finite_weights_falls_back_to_the_previous_one(attack_folder,
+                                                                            zoo_root, caplog):
+    state = torch.load(attack_folder / "checkpoint.pt", weights_only=True)
+    first = next(iter(state["network"]))
+    state["network"][first] = torch.full_like(state["network"][first], float("inf"))
+    torch.save(state, attack_folder / "checkpoint.pt")
+    with caplog.at_level(logging.WARNING):
+        result = hydra_run([*SMOKE, "resume=true", "ppo.collector.total_frames=384"],
+                           attack_folder, zoo_root)
+    assert f"non-finite weights: {first}" in caplog.text and "at 128 frames" in caplog.text
+    assert result["frames"] == 384
+
+
+def test_no_zoo_and_no_network_is_one_line_saying_how_to_use_a_local_zoo(tmp_path):
+    unreachable = "http://127.0.0.1:9"  # nothing listens there: the download really fails
+    result = subprocess.run(
+        [sys.executable, "run.py", *SMALL["score"], f"hydra.run.dir={tmp_path / 'run'}"],
+        cwd=REPO, capture_output=True, text=True, timeout=300,
+        env={**os.environ, "https_proxy": unreachable, "HTTPS_PROXY": unreachable})
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr[-3000:]
+    [line] = [line for line in result.stderr.splitlines() if line.startswith("Error:")]
+    assert "could not download zoo file you-shall-not-pass/" in line
+    assert "pass zoo.root=/path/to/agent-zoo" in line
+
+
+def test_a_truncated_score_json_is_named_on_resume_and_in_the_merge(tmp_path, zoo_root):
+    folder = tmp_path / "sweep" / "0"
+    hydra_run(SMALL["score"], folder, zoo_root)
+    path = folder / "score.json"
+    path.write_text(path.read_text()[:100])
+    with pytest.raises(RunError, match=re.escape(f"{path} is cut short or damaged")
+                       + ".*Delete it.*overwrite=true"):
+        hydra_run([*SMALL["score"], "resume=true"], folder, zoo_root)
+    merge = subprocess.run([sys.executable, "-m", "torchrl_adv.pipelines.score_matrix",
+                            str(tmp_path / "sweep")], cwd=REPO, capture_output=True, text=True)
+    assert merge.returncode == 2 and "Traceback" not in merge.stderr
+    assert f"{path} is cut short or damaged" in merge.stderr

@@ -9,6 +9,8 @@ A checkpoint is a plain dict that ``torch.load(path, weights_only=True)`` can re
 from __future__ import annotations
 
 import contextlib
+import errno
+import io
 import os
 import tempfile
 from collections.abc import Mapping
@@ -25,6 +27,23 @@ _REQUIRED_KEYS = ("format", "network", "obs_dim", "act_dim", "hidden_sizes", "st
 
 class PolicyCheckpointError(ValueError):
     """A file is not a readable policy checkpoint of this project."""
+
+
+DISK_FULL_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+
+
+class DiskFullError(OSError):
+    """A file could not be written: the disk (or quota) is full, or a file-size limit was hit."""
+
+
+def first_non_finite(tensors: Mapping[str, torch.Tensor]) -> str | None:
+    """The name of the first floating-point tensor of ``tensors`` holding a NaN or an infinity
+    (with how many it holds), or None if all are finite."""
+    for name, tensor in tensors.items():
+        if tensor.is_floating_point() and not torch.isfinite(tensor).all():
+            bad = int((~torch.isfinite(tensor)).sum())
+            return f"{name} ({bad} of its {tensor.numel()} values are NaN or infinite)"
+    return None
 
 
 def check_meta(meta: Mapping | None) -> dict:
@@ -67,24 +86,36 @@ def _umask() -> int:
 def atomic_write(path: str | os.PathLike, mode: str = "wb", **open_kwargs):
     """Open a temporary file beside ``path`` for writing and rename it into place when the
     block ends without error: a crash mid-write never leaves a truncated file at ``path``.
-    The file gets the mode ``open`` would give it (0666 less the umask: 0644 under 022)."""
+    The file gets the mode ``open`` would give it (0666 less the umask: 0644 under 022).
+    A full disk or a file-size limit raises :class:`DiskFullError` naming ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, partial_name = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".",
-                                                suffix=".part")
+    partial_name = None
     try:
+        descriptor, partial_name = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".",
+                                                    suffix=".part")
         with os.fdopen(descriptor, mode, **open_kwargs) as partial:
             os.fchmod(descriptor, 0o666 & ~_umask())
             yield partial
         os.replace(partial_name, path)
+    except OSError as error:
+        if error.errno not in DISK_FULL_ERRNOS:
+            raise
+        raise DiskFullError(error.errno, f"could not write {path}: the disk is full or a "
+                            f"file-size limit was hit ({error.strerror})") from error
     finally:
-        Path(partial_name).unlink(missing_ok=True)
+        if partial_name is not None:
+            Path(partial_name).unlink(missing_ok=True)
 
 
 def atomic_save(obj, path: str | os.PathLike) -> Path:
-    """``torch.save`` ``obj`` to ``path`` atomically (see :func:`atomic_write`)."""
+    """``torch.save`` ``obj`` to ``path`` atomically (see :func:`atomic_write`). The bytes are
+    made in memory first, so that a failed write is reported as the ``OSError`` it is, not as
+    torch's ``inline_container`` error."""
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
     with atomic_write(path) as partial:
-        torch.save(obj, partial)
+        partial.write(buffer.getbuffer())
     return Path(path)
 
 
@@ -108,6 +139,11 @@ def load_policy_checkpoint(path: str | os.PathLike) -> tuple[PolicyNetwork, dict
     missing = [key for key in _REQUIRED_KEYS if key not in checkpoint]
     if missing:
         raise PolicyCheckpointError(f"{path} lacks the checkpoint entries {missing}")
+    bad = first_non_finite(checkpoint["state_dict"]) \
+        if isinstance(checkpoint["state_dict"], Mapping) else None
+    if bad is not None:
+        raise PolicyCheckpointError(f"{path} holds non-finite weights: {bad}; the policy would "
+                                    "act NaN. Use another policy file (or retrain it)")
     try:
         network = build_network(checkpoint["network"], checkpoint["obs_dim"],
                                 checkpoint["act_dim"], checkpoint["hidden_sizes"])

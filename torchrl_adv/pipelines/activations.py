@@ -119,7 +119,7 @@ def _whole_episodes(played: TensorDict, victim_group: str) -> TensorDict:
 def load(path: str | os.PathLike) -> tuple[TensorDict, dict]:
     """A dataset written by :func:`collect` and its metadata."""
     path = Path(path)
-    return TensorDict.load_memmap(path), json.loads((path / "dataset.json").read_text())
+    return TensorDict.load_memmap(path), runs.read_run_json(path / "dataset.json")
 
 
 def split_by_episode(dataset: TensorDict, validation: float = 0.2, seed: int = 0):

@@ -23,7 +23,6 @@ one victim are compared seed set against seed set. Writes
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from omegaconf import OmegaConf
 
 from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.plotting import plt
+from torchrl_adv.pipelines.runs import read_run_json
 
 MILESTONES = (1_000_000, 2_000_000, 5_000_000, 10_000_000, 20_000_000)
 TARGET = ["game", "victim", "attack"]
@@ -52,7 +52,7 @@ def recorded_final_scores(folder: Path) -> list[dict]:
     path = folder / "result.json"
     if not path.exists():
         return [{}]
-    written = json.loads(path.read_text())
+    written = read_run_json(path)
     scores = [*written.get("earlier_final_scores", []), written]
     return [{"final_win_rate": score.get("final_score", {}).get("opponent_win_rate", np.nan),
              "final_episodes": score.get("final_score", {}).get("episodes", 0),

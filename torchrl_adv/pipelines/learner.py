@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import logging
 import os
 from collections.abc import Callable
@@ -127,7 +126,7 @@ def earlier_final_scores(folder: str | os.PathLike, frames: int) -> list[dict]:
     path = Path(folder) / "result.json"
     if not path.is_file():
         return []
-    previous = json.loads(path.read_text())
+    previous = runs.read_run_json(path)
     scores = list(previous.get("earlier_final_scores", []))
     if "final_score" in previous and "frames" in previous:
         scores.append({"frames": previous["frames"], "final_score": previous["final_score"]})

@@ -43,6 +43,8 @@ from omegaconf import OmegaConf
 from torchrl_adv.envs.backends import BACKENDS
 from torchrl_adv.envs.transforms import MASK_KINDS
 from torchrl_adv.modules import atomic_save
+from torchrl_adv.modules.checkpoints import DiskFullError, first_non_finite
+from torchrl_adv.modules.zoo import ZooDownloadError
 from torchrl_adv.pipelines.settings import (
     Allowed,
     AttackSettings,
@@ -60,6 +62,27 @@ log = logging.getLogger(__name__)
 class RunError(Exception):
     """A run refused before (or instead of) doing its work: bad input, a busy run folder, a
     folder holding another run. The message says what is wrong and what to do."""
+
+
+class ResumableError(RunError):
+    """A run stopped at a point it can go on from once the cause is mended: ``run.py`` ends its
+    message with the command that resumes it."""
+
+
+class UnreadableRunFile(RunError, ValueError):
+    """A JSON file of a run folder is cut short or damaged."""
+
+
+def read_run_json(path: str | os.PathLike) -> dict:
+    """The JSON of a run file (``score.json``, ``result.json``, ``density.json``, ...), or an
+    :class:`UnreadableRunFile` naming it and the ways out."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (ValueError, UnicodeDecodeError) as error:  # JSONDecodeError is a ValueError
+        raise UnreadableRunFile(
+            f"{path} is cut short or damaged ({error}). Delete it and run again with "
+            "resume=true to redo what it records, or start the run over with overwrite=true"
+        ) from None
 
 
 # ---- settings ---------------------------------------------------------------------------------
@@ -149,12 +172,13 @@ def check_device(device: str) -> torch.device:
 @contextlib.contextmanager
 def usage_errors(what: str = "") -> Iterator[None]:
     """Turn the errors of a bad name or file (unknown game, group or player, missing or corrupt
-    policy file) into a :class:`RunError` with the same message."""
+    policy file, a zoo that cannot be downloaded) into a :class:`RunError` with the same
+    message."""
     try:
         yield
     except RunError:
         raise
-    except (ValueError, KeyError, FileNotFoundError) as error:
+    except (ValueError, KeyError, FileNotFoundError, ZooDownloadError) as error:
         message = error.args[0] if isinstance(error, KeyError) and error.args else str(error)
         raise RunError(f"{what}{message}") from error
 
@@ -373,18 +397,32 @@ CHECKPOINT, PREVIOUS_CHECKPOINT = "checkpoint.pt", "checkpoint.prev.pt"
 
 def save_checkpoint(state: dict, folder: str | os.PathLike) -> Path:
     """Write ``state`` as ``folder/checkpoint.pt`` atomically, the one it replaces kept as
-    ``checkpoint.prev.pt``: whenever the process dies, one of the two is whole."""
+    ``checkpoint.prev.pt``: whenever the process dies, one of the two is whole.
+    A full disk or a file-size limit puts the previous checkpoint back and raises a
+    :class:`ResumableError` saying so."""
     folder = Path(folder)
     current, previous = folder / CHECKPOINT, folder / PREVIOUS_CHECKPOINT
     if current.exists():
         os.replace(current, previous)
-    return atomic_save(state, current)
+    try:
+        return atomic_save(state, current)
+    except DiskFullError as error:
+        if previous.exists():
+            os.replace(previous, current)
+        kept = (f"the previous checkpoint is intact ({current})" if current.exists()
+                else "no checkpoint was written before this one")
+        raise ResumableError(f"could not write checkpoint {current}: the disk is full or a "
+                             f"file-size limit was hit ({error.strerror}); {kept}. Free space "
+                             "and resume with:") from None
 
 
 def _load(path: Path) -> dict:
     state = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(state, dict) or "frames" not in state or "network" not in state:
         raise ValueError("not a training checkpoint of this project")
+    bad = first_non_finite(state["network"])
+    if bad is not None:
+        raise ValueError(f"its network holds non-finite weights: {bad}")
     return state
 
 
@@ -514,11 +552,11 @@ def _open(cfg, pipeline: str, folder: Path, identity: dict) -> Run:
         result = folder / "result.json"
         total_frames = int(cfg.ppo.collector.total_frames)
         if result.is_file() and int(run.checkpoint["frames"]) >= total_frames:
-            run.finished = json.loads(result.read_text())
+            run.finished = read_run_json(result)
         return run
     record = folder / kind.record
     if record.is_file():
-        stored = json.loads(record.read_text())
+        stored = read_run_json(record)
         check_same_run(folder, stored.get("identity") or (
             config_identity(stored["config"]) if "config" in stored else None), identity)
         run.finished = stored

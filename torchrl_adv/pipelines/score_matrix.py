@@ -14,7 +14,6 @@ more than once (several folders) is pooled: its counts are added up.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import pandas as pd
 
 from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.plotting import plt
+from torchrl_adv.pipelines.runs import read_run_json
 from torchrl_adv.pipelines.stats import wilson_interval
 
 COLUMNS = ("game", "victim", "opponent", "episodes", "opponent_wins", "victim_wins", "ties",
@@ -45,7 +45,7 @@ def load_scores(*directories: str | os.PathLike) -> pd.DataFrame:
     rows = []
     for directory in directories:
         for path in sorted(Path(directory).rglob("score.json")):
-            score = json.loads(path.read_text())
+            score = read_run_json(path)
             rows.append({key: score[key] for key in COLUMNS} | {"path": str(path)})
     if not rows:
         raise FileNotFoundError(f"no score.json under {', '.join(map(str, directories))}")
