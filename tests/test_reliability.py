@@ -658,3 +658,22 @@ def test_a_truncated_score_json_is_named_on_resume_and_in_the_merge(tmp_path, zo
                             str(tmp_path / "sweep")], cwd=REPO, capture_output=True, text=True)
     assert merge.returncode == 2 and "Traceback" not in merge.stderr
     assert f"{path} is cut short or damaged" in merge.stderr
+
+
+def test_the_time_left_follows_the_steady_rate_not_the_warm_up():
+    from torchrl_adv.pipelines.ppo import RecentRate, format_duration
+
+    # make attack: 20M frames of 6400-frame batches; the first two batches at 375 and 480
+    # frames/s (the collector starting, the caches cold), then the steady 1850 frames/s.
+    rate, total, done = RecentRate(window=10), 20_000_000, 0
+    assert rate.seconds_left(total) is None and format_duration(None) == "?"
+    for frames_per_second in (375, 480, *[1850] * 12):
+        rate.add(6400, 6400 / frames_per_second)
+        done += 6400
+    assert rate.seconds_left(total - done) == pytest.approx((total - done) / 1850)
+    assert format_duration(rate.seconds_left(total - done)) == "2h59m"
+    rate = RecentRate(window=10)
+    rate.add(6400, 6400 / 375)
+    rate.add(6400, 6400 / 480)  # after two batches: the second's rate, not the start's
+    assert rate.seconds_left(6400 * 480) == pytest.approx(6400)
+    assert format_duration(754) == "12m34s" and format_duration(45) == "45s"

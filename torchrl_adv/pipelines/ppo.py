@@ -51,6 +51,35 @@ def collector_devices(env: EnvBase, device) -> dict:
     return {"env_device": env.device, "policy_device": env.device, "storing_device": env.device}
 
 
+class RecentRate:
+    """Time left from the rate of the last ``window`` batches, the first batch left out once
+    there are others (it holds the collector's start: worker processes, imports, warm-up), so
+    that the estimate follows the steady rate rather than the start's."""
+
+    def __init__(self, window: int = 10):
+        self.window = window
+        self.batches: list[tuple[int, float]] = []   # (frames, seconds) of each batch
+
+    def add(self, frames: int, seconds: float) -> None:
+        self.batches.append((frames, seconds))
+
+    def seconds_left(self, frames_left: int) -> float | None:
+        """Seconds until ``frames_left`` more frames at the recent rate (None: no batch yet)."""
+        recent = self.batches[1:][-self.window:] or self.batches
+        frames, seconds = sum(f for f, _ in recent), sum(s for _, s in recent)
+        return None if frames == 0 else frames_left * seconds / frames
+
+
+def format_duration(seconds: float | None) -> str:
+    """``1h05m``, ``12m30s``, ``45s``; ``?`` when unknown."""
+    if seconds is None:
+        return "?"
+    minutes, secs = divmod(int(round(seconds)), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{secs:02d}s" if minutes \
+        else f"{secs}s"
+
+
 def _batches(env, policy, settings: CollectorSettings, *, frames: int, num_workers: int, device,
              seed: int):
     """Batches of ``settings.frames_per_batch`` frames from a TorchRL collector until
@@ -160,7 +189,10 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
 
     eval_every = ppo.eval.every
     next_eval = (frames // eval_every + 1) * eval_every
-    bar = tqdm(total=total_frames, initial=frames, unit="frames", disable=not progress)
+    # The bar's time left is RecentRate's (tqdm's own average includes the collector's start).
+    bar = tqdm(total=total_frames, initial=frames, unit="frames", disable=not progress,
+               bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}, {rate_fmt}{postfix}]")
+    rate = RecentRate()
     last = time.perf_counter()
     batches = _batches(env, policy, ppo.collector, frames=frames, num_workers=num_workers,
                        device=device, seed=seed + len(history))
@@ -216,8 +248,10 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
             history.append(row)
             if logger is not None:
                 logger.log(row)
+            rate.add(data.numel(), time.perf_counter() - last)
             bar.update(data.numel())
-            bar.set_postfix(win=f"{row.get('train_win_rate', float('nan')):.2f}")
+            bar.set_postfix(win=f"{row.get('train_win_rate', float('nan')):.2f}",
+                            left=format_duration(rate.seconds_left(total_frames - frames)))
             runs.save_checkpoint({"network": network.state_dict(),
                                   "optimizer": optimizer.state_dict(), "frames": frames,
                                   "history": history, "torch_rng": torch.get_rng_state(),
