@@ -39,6 +39,10 @@ wandb:
   entity: null
 
 hydra:
+  callbacks:
+    # The run folder, and every job of a multirun, checked before the first job starts.
+    check_before_start:
+      _target_: torchrl_adv.pipelines.runs.CheckBeforeStart
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

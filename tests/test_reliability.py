@@ -677,3 +677,30 @@ def test_the_time_left_follows_the_steady_rate_not_the_warm_up():
     rate.add(6400, 6400 / 480)  # after two batches: the second's rate, not the start's
     assert rate.seconds_left(6400 * 480) == pytest.approx(6400)
     assert format_duration(754) == "12m34s" and format_duration(45) == "45s"
+
+
+def test_a_multirun_with_bad_jobs_lists_them_all_and_runs_none(tmp_path, zoo_root):
+    sweep = tmp_path / "sweep"
+    result = subprocess.run(
+        [sys.executable, "run.py", "-m", *SMALL["score"], "seed=abc,0,-1",
+         f"zoo.root={zoo_root}", f"hydra.sweep.dir={sweep}"],
+        cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr[-3000:]
+    assert "2 job(s) of this multirun are invalid; none was started" in result.stderr
+    assert re.search(r"seed=abc .*: seed must be an integer >= 0, got 'abc'", result.stderr)
+    assert re.search(r"seed=-1 .*: seed must be an integer >= 0, got -1", result.stderr)
+    assert "seed=0 " not in result.stderr and not sweep.exists()  # the good job did not run
+
+
+@pytest.mark.parametrize("mode,key", [("run", "hydra.run.dir"), ("multirun", "hydra.sweep.dir")])
+def test_a_run_folder_under_a_file_is_one_line_naming_the_path(mode, key, tmp_path, zoo_root):
+    (tmp_path / "notes.txt").write_text("a file, not a folder")
+    folder = tmp_path / "notes.txt" / "run"
+    result = subprocess.run(
+        [sys.executable, "run.py", *(["-m"] if mode == "multirun" else []), *SMALL["score"],
+         f"zoo.root={zoo_root}", f"{key}={folder}"],
+        cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr[-3000:]
+    assert result.stderr.strip() == (
+        f"Error: {key}={folder} cannot be a run folder: it lies under {tmp_path / 'notes.txt'}, "
+        f"which is a file. Choose another folder ({key}=...)")

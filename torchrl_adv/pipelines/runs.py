@@ -38,6 +38,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import torch
+from hydra.experimental.callback import Callback
 from omegaconf import OmegaConf
 
 from torchrl_adv.envs.backends import BACKENDS
@@ -594,6 +595,9 @@ def claim(cfg, pipeline: str, identity: dict, folder: str | os.PathLike | None =
     (``resume=true``, the same identity), or nothing (``Run.finished``: a finished run's stored
     result). Anything else is refused with a :class:`RunError`, before any file is touched."""
     folder = Path(folder) if folder is not None else output_dir(cfg)
+    problem = folder_problem(folder, "resume_dir" if cfg.get("resume_dir") else "hydra.run.dir")
+    if problem:
+        raise RunError(problem)
     folder.mkdir(parents=True, exist_ok=True)
     lock = RunLock(folder)
     lock.acquire()
@@ -607,6 +611,76 @@ def claim(cfg, pipeline: str, identity: dict, folder: str | os.PathLike | None =
         yield run
     finally:
         lock.release()
+
+
+def folder_problem(folder: str | os.PathLike, key: str) -> str | None:
+    """Why ``folder`` cannot be made a run folder (a file where it or a folder above it would
+    be), or None; ``key`` is the setting that chose it."""
+    folder = Path(folder).absolute()
+    for path in (folder, *folder.parents):
+        if path.exists():
+            if path.is_dir():
+                return None
+            where = "is a file" if path == folder else f"lies under {path}, which is a file"
+            return (f"{key}={folder} cannot be a run folder: it {where}. Choose another folder "
+                    f"({key}=...)")
+    return None
+
+
+def job_problems(config) -> list[str]:
+    """Every job of a multirun of Hydra's basic sweeper composed and its settings checked
+    (:func:`check_settings`) before any job starts: one line per bad job, naming its
+    overrides."""
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+
+    loader = GlobalHydra.instance().config_loader()
+    params = config.hydra.sweeper.get("params") or {}
+    arguments = [f"{key}={value}" for key, value in params.items()]
+    arguments += list(config.hydra.overrides.task)
+    overrides = OverridesParser.create(config_loader=loader).parse_overrides(arguments)
+    problems = []
+    for batch in BasicSweeper.split_arguments(overrides, None):
+        for job in batch:
+            try:
+                job_cfg = loader.load_sweep_config(config, list(job))
+                if job_cfg.get("pipeline") in SETTINGS:
+                    check_settings(job_cfg, job_cfg.pipeline)
+            except Exception as error:  # a job Hydra cannot compose, or bad settings
+                why = str(error).removeprefix("Invalid settings:\n  ").replace("\n  ", "; ")
+                problems.append(f"{' '.join(job)}: {why}")
+    return problems
+
+
+class CheckBeforeStart(Callback):
+    """Hydra callback (``conf/config.yaml``): the run folder (a single run) or the sweep folder
+    and every job's settings (a multirun of the basic sweeper) checked before any work, every
+    problem at once, the message alone."""
+
+    BASIC_SWEEPER = "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"
+
+    def on_run_start(self, config, **kwargs) -> None:
+        self._refuse([folder_problem(config.hydra.run.dir, "hydra.run.dir")])
+
+    def on_multirun_start(self, config, **kwargs) -> None:
+        problems = [folder_problem(config.hydra.sweep.dir, "hydra.sweep.dir")]
+        if config.hydra.sweeper.get("_target_") == self.BASIC_SWEEPER:
+            bad = job_problems(config)
+            if bad:
+                problems.append(f"{len(bad)} job(s) of this multirun are invalid; none was "
+                                "started:\n  " + "\n  ".join(bad))
+        self._refuse(problems)
+
+    @staticmethod
+    def _refuse(problems: list[str | None]) -> None:
+        problems = [problem for problem in problems if problem]
+        if not problems:
+            return
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise RunError("\n".join(problems))
+        print("Error: " + "\n".join(problems), file=sys.stderr)
+        raise SystemExit(1)
 
 
 # ---- rendering --------------------------------------------------------------------------------
