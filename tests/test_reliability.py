@@ -12,6 +12,7 @@ import logging
 import os
 import random
 import re
+import shlex
 import shutil
 import signal
 import socket
@@ -704,3 +705,21 @@ def test_a_run_folder_under_a_file_is_one_line_naming_the_path(mode, key, tmp_pa
     assert result.stderr.strip() == (
         f"Error: {key}={folder} cannot be a run folder: it lies under {tmp_path / 'notes.txt'}, "
         f"which is a file. Choose another folder ({key}=...)")
+
+
+def test_a_seeds_sweep_folder_pasted_as_a_player_is_read_as_that_path(tmp_path):
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import OverrideParseException
+
+    adversary = ("results/runs/seeds_ysnp_ZooV1/attack.shaping=victim_value,seed=1/"
+                 "adversary.pt")
+    with pytest.raises(OverrideParseException):  # pasted bare, Hydra's grammar refuses it
+        OverridesParser.create().parse_overrides([f"opponent={adversary}"])
+    pasted = runs.pasteable_override("opponent", adversary)
+    assert pasted == f"\"opponent='{adversary}'\""
+    [override] = OverridesParser.create().parse_overrides(shlex.split(pasted))
+    assert not override.is_sweep_override() and override.value() == adversary
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
+        cfg = compose("config", overrides=["+experiment=score", *shlex.split(pasted)])
+    assert cfg.opponent == adversary
+    assert runs.pasteable_override("opponent", "ZooO1") == "opponent=ZooO1"

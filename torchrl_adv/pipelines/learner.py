@@ -194,5 +194,7 @@ def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run) ->
         result["published"] = str(matches.publish_policy(result[setup.label], game,
                                                          setup.save_as, cfg.zoo.library))
     logger.finish(result)
-    log.info("%s saved to %s", setup.label, result.get("published", result[setup.label]))
+    saved = result.get("published", result[setup.label])
+    log.info("%s saved to %s (to play it: %s)", setup.label, saved, runs.pasteable_override(
+        "opponent" if setup.label == "adversary" else "victim", saved))
     return result

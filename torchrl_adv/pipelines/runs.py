@@ -29,6 +29,7 @@ import hashlib
 import json
 import logging
 import os
+import shlex
 import shutil
 import socket
 import subprocess
@@ -611,6 +612,25 @@ def claim(cfg, pipeline: str, identity: dict, folder: str | os.PathLike | None =
         yield run
     finally:
         lock.release()
+
+
+HYDRA_SPECIAL = "=,[]{}()'\" \\$*?:"
+"""Characters that Hydra's override grammar reads (``,`` makes a sweep, ``=`` ...): a value
+holding one is quoted."""
+
+
+def pasteable_override(key: str, value) -> str:
+    """``key=value`` as a shell command line passes it to Hydra: quoted for Hydra's grammar
+    (a seeds sweep's folder is named ``attack.shaping=victim_value,seed=1``), then for the
+    shell, so that it can be pasted as it is (``opponent=...``, ``init_from=...``)."""
+    text = str(value)
+    if any(character in text for character in HYDRA_SPECIAL):
+        text = "'" + text.replace("'", "\\'") + "'"
+    override = f"{key}={text}"
+    if shlex.quote(override) == override:
+        return override
+    # In double quotes the shell passes Hydra's single quotes as they are (and it reads these).
+    return f'"{override}"' if not any(c in override for c in '"$`\\!') else shlex.quote(override)
 
 
 def folder_problem(folder: str | os.PathLike, key: str) -> str | None:
