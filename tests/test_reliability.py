@@ -511,13 +511,16 @@ def test_sigterm_ends_a_run_as_ctrl_c_does_and_it_resumes_where_it_stopped(tmp_p
     overrides = faulted_attack(folder, zoo_root, workers=2)
     child = [sys.executable, str(REPO / "tests" / "interrupted_attack.py"), "none", "0"]
     process = subprocess.Popen([*child, *overrides], cwd=REPO, stdout=subprocess.PIPE,
-                               stderr=subprocess.DEVNULL, text=True, start_new_session=True)
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
     for line in process.stdout:
         if line.startswith("ROW "):  # the first batch is logged: the run is well under way
             os.killpg(process.pid, signal.SIGTERM)  # as a cluster sends it, to every process
             break
-    process.communicate(timeout=120)
+    stderr = process.communicate(timeout=120)[1]
     assert process.returncode == 128 + signal.SIGTERM
+    assert "Traceback" not in stderr
+    assert stderr.strip().splitlines()[-1].startswith("Stopped by SIGTERM")
+    assert stderr.strip().endswith(" ".join(overrides))  # resume=true is the last already
     assert not (folder / runs.LOCK_NAME).exists()
     assert 0 < len(metric_frames(folder)) < TOTAL // BATCH
     assert not group_alive_after(process.pid, seconds=30)  # no worker outlived the run
@@ -528,29 +531,32 @@ def test_sigterm_ends_a_run_as_ctrl_c_does_and_it_resumes_where_it_stopped(tmp_p
     assert metric_frames(folder) == list(range(BATCH, TOTAL + 1, BATCH))
 
 
-def test_a_launchers_own_sigterm_handler_is_kept():
-    sys.path.insert(0, str(REPO))
-    import run
+def test_a_launchers_own_signal_handlers_are_kept():
+    from torchrl_adv.pipelines import interrupts
 
-    before = signal.getsignal(signal.SIGTERM)
+    before = {signum: signal.getsignal(signum) for signum in interrupts.STOP_SIGNALS}
     try:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        run.stop_on_sigterm()
-        assert signal.getsignal(signal.SIGTERM) is run.exit_on_sigterm
+        for signum, default in interrupts.STOP_SIGNALS.items():
+            signal.signal(signum, default)
+        interrupts.stop_on_signals()
+        assert all(signal.getsignal(signum) is interrupts._stop
+                   for signum in interrupts.STOP_SIGNALS)
 
         def launchers_own(signum, frame):
             pass
 
         signal.signal(signal.SIGTERM, launchers_own)
-        run.stop_on_sigterm()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a run started with & by a script
+        interrupts.stop_on_signals()
         assert signal.getsignal(signal.SIGTERM) is launchers_own
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
 
         signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a launcher's job thread: left alone
         errors = []
 
         def job():
             try:
-                run.stop_on_sigterm()
+                interrupts.stop_on_signals()
             except Exception as error:  # signal.signal off the main thread raises ValueError
                 errors.append(error)
 
@@ -559,8 +565,8 @@ def test_a_launchers_own_sigterm_handler_is_kept():
         thread.join()
         assert errors == [] and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
     finally:
-        signal.signal(signal.SIGTERM, before)
-        sys.path.remove(str(REPO))
+        for signum, handler in before.items():
+            signal.signal(signum, handler)
 
 
 # ---- issue 42: a full disk, non-finite weights, no zoo, a damaged run file -------------------
