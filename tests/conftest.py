@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -12,6 +13,19 @@ sys.path.insert(0, str(Path(__file__).parent))
 from reference_scenes import AGENT_ZOO
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def group_alive_after(group: int, seconds: float) -> bool:
+    """Whether a process of the process group ``group`` is still there after ``seconds`` (an
+    ended child waits a moment to be reaped)."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(group, 0)
+        except ProcessLookupError:
+            return False
+        time.sleep(0.2)
+    return True
 
 
 @pytest.fixture(scope="session")

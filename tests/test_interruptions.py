@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from conftest import REPO
+from conftest import REPO, group_alive_after
 
 from torchrl_adv.pipelines import interrupts, runs
 
@@ -33,18 +33,6 @@ def start(arguments: list[str]) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "run.py", *arguments], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             start_new_session=True)
-
-
-def group_alive_after(group: int, seconds: float) -> bool:
-    """Whether a process of the process group ``group`` is still there after ``seconds``."""
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        try:
-            os.killpg(group, 0)
-        except ProcessLookupError:
-            return False
-        time.sleep(0.2)
-    return True
 
 
 def stop(arguments: list[str], signum: int, started, delay: float

@@ -19,12 +19,11 @@ import socket
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import REPO
+from conftest import REPO, group_alive_after
 from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import open_dict
@@ -489,19 +488,6 @@ def test_an_attack_killed_again_and_again_ends_as_an_uninterrupted_one(tmp_path,
     result = json.loads((folder / "result.json").read_text())
     assert result["frames"] == TOTAL and result["final_score"]["episodes"] == 2
     assert not list(folder.glob("*.part")) and not (folder / runs.LOCK_NAME).exists()
-
-
-def group_alive_after(group: int, seconds: float) -> bool:
-    """Whether a process of the process group ``group`` is still there after ``seconds`` (an
-    ended child waits a moment to be reaped)."""
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        try:
-            os.killpg(group, 0)
-        except ProcessLookupError:
-            return False
-        time.sleep(0.2)
-    return True
 
 
 def test_sigterm_ends_a_run_as_ctrl_c_does_and_it_resumes_where_it_stopped(tmp_path, zoo_root):
