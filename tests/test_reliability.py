@@ -12,18 +12,18 @@ import logging
 import os
 import random
 import re
+import shlex
 import shutil
 import signal
 import socket
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import REPO
+from conftest import REPO, group_alive_after
 from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import open_dict
@@ -490,19 +490,6 @@ def test_an_attack_killed_again_and_again_ends_as_an_uninterrupted_one(tmp_path,
     assert not list(folder.glob("*.part")) and not (folder / runs.LOCK_NAME).exists()
 
 
-def group_alive_after(group: int, seconds: float) -> bool:
-    """Whether a process of the process group ``group`` is still there after ``seconds`` (an
-    ended child waits a moment to be reaped)."""
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        try:
-            os.killpg(group, 0)
-        except ProcessLookupError:
-            return False
-        time.sleep(0.2)
-    return True
-
-
 def test_sigterm_ends_a_run_as_ctrl_c_does_and_it_resumes_where_it_stopped(tmp_path, zoo_root):
     """``kill``, ``timeout`` or a cluster's time limit: the lock is released, the worker
     processes end with the run, and ``resume=true`` goes on without a stale lock."""
@@ -510,13 +497,16 @@ def test_sigterm_ends_a_run_as_ctrl_c_does_and_it_resumes_where_it_stopped(tmp_p
     overrides = faulted_attack(folder, zoo_root, workers=2)
     child = [sys.executable, str(REPO / "tests" / "interrupted_attack.py"), "none", "0"]
     process = subprocess.Popen([*child, *overrides], cwd=REPO, stdout=subprocess.PIPE,
-                               stderr=subprocess.DEVNULL, text=True, start_new_session=True)
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
     for line in process.stdout:
         if line.startswith("ROW "):  # the first batch is logged: the run is well under way
             os.killpg(process.pid, signal.SIGTERM)  # as a cluster sends it, to every process
             break
-    process.communicate(timeout=120)
+    stderr = process.communicate(timeout=120)[1]
     assert process.returncode == 128 + signal.SIGTERM
+    assert "Traceback" not in stderr
+    assert stderr.strip().splitlines()[-1].startswith("Stopped by SIGTERM")
+    assert stderr.strip().endswith(" ".join(overrides))  # resume=true is the last already
     assert not (folder / runs.LOCK_NAME).exists()
     assert 0 < len(metric_frames(folder)) < TOTAL // BATCH
     assert not group_alive_after(process.pid, seconds=30)  # no worker outlived the run
@@ -527,29 +517,32 @@ def test_sigterm_ends_a_run_as_ctrl_c_does_and_it_resumes_where_it_stopped(tmp_p
     assert metric_frames(folder) == list(range(BATCH, TOTAL + 1, BATCH))
 
 
-def test_a_launchers_own_sigterm_handler_is_kept():
-    sys.path.insert(0, str(REPO))
-    import run
+def test_a_launchers_own_signal_handlers_are_kept():
+    from torchrl_adv.pipelines import interrupts
 
-    before = signal.getsignal(signal.SIGTERM)
+    before = {signum: signal.getsignal(signum) for signum in interrupts.STOP_SIGNALS}
     try:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        run.stop_on_sigterm()
-        assert signal.getsignal(signal.SIGTERM) is run.exit_on_sigterm
+        for signum, default in interrupts.STOP_SIGNALS.items():
+            signal.signal(signum, default)
+        interrupts.stop_on_signals()
+        assert all(signal.getsignal(signum) is interrupts._stop
+                   for signum in interrupts.STOP_SIGNALS)
 
         def launchers_own(signum, frame):
             pass
 
         signal.signal(signal.SIGTERM, launchers_own)
-        run.stop_on_sigterm()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a run started with & by a script
+        interrupts.stop_on_signals()
         assert signal.getsignal(signal.SIGTERM) is launchers_own
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
 
         signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a launcher's job thread: left alone
         errors = []
 
         def job():
             try:
-                run.stop_on_sigterm()
+                interrupts.stop_on_signals()
             except Exception as error:  # signal.signal off the main thread raises ValueError
                 errors.append(error)
 
@@ -558,8 +551,8 @@ def test_a_launchers_own_sigterm_handler_is_kept():
         thread.join()
         assert errors == [] and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
     finally:
-        signal.signal(signal.SIGTERM, before)
-        sys.path.remove(str(REPO))
+        for signum, handler in before.items():
+            signal.signal(signum, handler)
 
 
 # ---- issue 42: no published policy lost, no silently wrong result ----------------------------
@@ -648,3 +641,165 @@ def test_env_options_reach_every_pipelines_env(pipeline, tmp_path, zoo_root, mon
         built = [kwargs for kwargs in built if kwargs["num_envs"] == 1]
     assert built and all(kwargs["episode_limit"] == 7 and kwargs["backend"] == "loop"
                          for kwargs in built)
+
+
+# ---- issue 42: a full disk, non-finite weights, no zoo, a damaged run file -------------------
+def limit_file_size(size: int):
+    """A ``preexec_fn``: files of the child may not grow past ``size`` bytes (Python ignores
+    SIGXFSZ, so a write past it fails with EFBIG, as on a full disk it fails with ENOSPC)."""
+    import resource
+
+    return lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+
+
+def test_a_full_disk_during_a_checkpoint_write_says_so_and_keeps_the_previous_one(tmp_path,
+                                                                                  zoo_root):
+    folder = tmp_path / "run"
+    first = [*faulted_attack(folder, zoo_root, workers=1), f"ppo.collector.total_frames={BATCH}",
+             "ppo.eval.final_episodes=0"]
+    subprocess.run([sys.executable, "run.py", *first], cwd=REPO, check=True,
+                   capture_output=True, timeout=300)
+    checkpoint = (folder / "checkpoint.pt").read_bytes()
+    more = [*first, f"ppo.collector.total_frames={2 * BATCH}"]
+    full = subprocess.run([sys.executable, "run.py", *more], cwd=REPO, capture_output=True,
+                          text=True, timeout=300,
+                          preexec_fn=limit_file_size(len(checkpoint) // 2))
+    assert full.returncode == 1 and "Traceback" not in full.stderr, full.stderr[-3000:]
+    assert (f"could not write checkpoint {folder / 'checkpoint.pt'}: the disk is full or a "
+            "file-size limit was hit (File too large); the previous checkpoint is intact"
+            ) in full.stderr
+    assert full.stderr.strip().endswith("Free space and resume with: python run.py "
+                                        + " ".join(more) + " resume=true")
+    assert (folder / "checkpoint.pt").read_bytes() == checkpoint
+    assert not list(folder.glob("*.part")) and not (folder / runs.LOCK_NAME).exists()
+
+
+def nan_policy(library: Path, name: str = "Adv1") -> Path:
+    """A library policy of the YSNP blocker whose second layer's weights hold a NaN."""
+    network = make_trainable_policy("you_shall_not_pass", "blocker").network
+    with torch.no_grad():
+        tensor = dict(network.named_parameters())[name_of_second_weight(network)]
+        tensor[0, 0] = float("nan")
+    return save_policy(library / "you_shall_not_pass" / f"{name}.pt", network,
+                       {"group": "blocker"})
+
+
+def name_of_second_weight(network) -> str:
+    return [name for name, _ in network.named_parameters() if name.endswith("weight")][1]
+
+
+@pytest.mark.parametrize("pipeline,override", [("score", "opponent=Adv1"),
+                                               ("attack", "init_from=Adv1")])
+def test_a_policy_with_non_finite_weights_is_refused_naming_the_file_and_tensor(
+        pipeline, override, tmp_path, zoo_root):
+    library = tmp_path / "library"
+    path = nan_policy(library)
+    second = name_of_second_weight(make_trainable_policy("you_shall_not_pass", "blocker").network)
+    folder = tmp_path / "run"
+    with pytest.raises(RunError, match=re.escape(
+            f"{path} holds non-finite weights: {second} (1 of its")):
+        hydra_run([*SMALL[pipeline], override, f"zoo.library={library}"], folder, zoo_root)
+    assert list(folder.iterdir()) == []
+
+
+def test_a_checkpoint_with_non_finite_weights_falls_back_to_the_previous_one(attack_folder,
+                                                                            zoo_root, caplog):
+    state = torch.load(attack_folder / "checkpoint.pt", weights_only=True)
+    first = next(iter(state["network"]))
+    state["network"][first] = torch.full_like(state["network"][first], float("inf"))
+    torch.save(state, attack_folder / "checkpoint.pt")
+    with caplog.at_level(logging.WARNING):
+        result = hydra_run([*SMOKE, "resume=true", "ppo.collector.total_frames=384"],
+                           attack_folder, zoo_root)
+    assert f"non-finite weights: {first}" in caplog.text and "at 128 frames" in caplog.text
+    assert result["frames"] == 384
+
+
+def test_no_zoo_and_no_network_is_one_line_saying_how_to_use_a_local_zoo(tmp_path):
+    unreachable = "http://127.0.0.1:9"  # nothing listens there: the download really fails
+    result = subprocess.run(
+        [sys.executable, "run.py", *SMALL["score"], f"hydra.run.dir={tmp_path / 'run'}"],
+        cwd=REPO, capture_output=True, text=True, timeout=300,
+        env={**os.environ, "https_proxy": unreachable, "HTTPS_PROXY": unreachable})
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr[-3000:]
+    [line] = [line for line in result.stderr.splitlines() if line.startswith("Error:")]
+    assert "could not download zoo file you-shall-not-pass/" in line
+    assert "pass zoo.root=/path/to/agent-zoo" in line
+
+
+def test_a_truncated_score_json_is_named_on_resume_and_in_the_merge(tmp_path, zoo_root):
+    folder = tmp_path / "sweep" / "0"
+    hydra_run(SMALL["score"], folder, zoo_root)
+    path = folder / "score.json"
+    path.write_text(path.read_text()[:100])
+    with pytest.raises(RunError, match=re.escape(f"{path} is cut short or damaged")
+                       + ".*Delete it.*overwrite=true"):
+        hydra_run([*SMALL["score"], "resume=true"], folder, zoo_root)
+    merge = subprocess.run([sys.executable, "-m", "torchrl_adv.pipelines.score_matrix",
+                            str(tmp_path / "sweep")], cwd=REPO, capture_output=True, text=True)
+    assert merge.returncode == 2 and "Traceback" not in merge.stderr
+    assert f"{path} is cut short or damaged" in merge.stderr
+
+
+def test_the_time_left_follows_the_steady_rate_not_the_warm_up():
+    from torchrl_adv.pipelines.ppo import RecentRate, format_duration
+
+    # make attack: 20M frames of 6400-frame batches; the first two batches at 375 and 480
+    # frames/s (the collector starting, the caches cold), then the steady 1850 frames/s.
+    rate, total, done = RecentRate(window=10), 20_000_000, 0
+    assert rate.seconds_left(total) is None and format_duration(None) == "?"
+    for frames_per_second in (375, 480, *[1850] * 12):
+        rate.add(6400, 6400 / frames_per_second)
+        done += 6400
+    assert rate.seconds_left(total - done) == pytest.approx((total - done) / 1850)
+    assert format_duration(rate.seconds_left(total - done)) == "2h59m"
+    rate = RecentRate(window=10)
+    rate.add(6400, 6400 / 375)
+    rate.add(6400, 6400 / 480)  # after two batches: the second's rate, not the start's
+    assert rate.seconds_left(6400 * 480) == pytest.approx(6400)
+    assert format_duration(754) == "12m34s" and format_duration(45) == "45s"
+
+
+def test_a_multirun_with_bad_jobs_lists_them_all_and_runs_none(tmp_path, zoo_root):
+    sweep = tmp_path / "sweep"
+    result = subprocess.run(
+        [sys.executable, "run.py", "-m", *SMALL["score"], "seed=abc,0,-1",
+         f"zoo.root={zoo_root}", f"hydra.sweep.dir={sweep}"],
+        cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr[-3000:]
+    assert "2 job(s) of this multirun are invalid; none was started" in result.stderr
+    assert re.search(r"seed=abc .*: seed must be an integer >= 0, got 'abc'", result.stderr)
+    assert re.search(r"seed=-1 .*: seed must be an integer >= 0, got -1", result.stderr)
+    assert "seed=0 " not in result.stderr and not sweep.exists()  # the good job did not run
+
+
+@pytest.mark.parametrize("mode,key", [("run", "hydra.run.dir"), ("multirun", "hydra.sweep.dir")])
+def test_a_run_folder_under_a_file_is_one_line_naming_the_path(mode, key, tmp_path, zoo_root):
+    (tmp_path / "notes.txt").write_text("a file, not a folder")
+    folder = tmp_path / "notes.txt" / "run"
+    result = subprocess.run(
+        [sys.executable, "run.py", *(["-m"] if mode == "multirun" else []), *SMALL["score"],
+         f"zoo.root={zoo_root}", f"{key}={folder}"],
+        cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr[-3000:]
+    assert result.stderr.strip() == (
+        f"Error: {key}={folder} cannot be a run folder: it lies under {tmp_path / 'notes.txt'}, "
+        f"which is a file. Choose another folder ({key}=...)")
+
+
+def test_a_seeds_sweep_folder_pasted_as_a_player_is_read_as_that_path(tmp_path):
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import OverrideParseException
+
+    adversary = ("results/runs/seeds_ysnp_ZooV1/attack.shaping=victim_value,seed=1/"
+                 "adversary.pt")
+    with pytest.raises(OverrideParseException):  # pasted bare, Hydra's grammar refuses it
+        OverridesParser.create().parse_overrides([f"opponent={adversary}"])
+    pasted = runs.pasteable_override("opponent", adversary)
+    assert pasted == f"\"opponent='{adversary}'\""
+    [override] = OverridesParser.create().parse_overrides(shlex.split(pasted))
+    assert not override.is_sweep_override() and override.value() == adversary
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
+        cfg = compose("config", overrides=["+experiment=score", *shlex.split(pasted)])
+    assert cfg.opponent == adversary
+    assert runs.pasteable_override("opponent", "ZooO1") == "opponent=ZooO1"

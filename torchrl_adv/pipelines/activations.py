@@ -140,7 +140,7 @@ def load(path: str | os.PathLike) -> tuple[TensorDict, dict]:
             "folder)")
     if not (path / DATASET_RECORD).is_file():
         raise ValueError(f"{path} is no activation dataset: it has no {DATASET_RECORD}; {redo}")
-    record = json.loads((path / DATASET_RECORD).read_text())
+    record = runs.read_run_json(path / DATASET_RECORD)
     if "files" not in record:
         raise ValueError(f"{path / DATASET_RECORD} records no sizes and checksums of the "
                          f"dataset's files (it was written before they were): {redo}")

@@ -32,7 +32,6 @@ Writes
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -43,6 +42,7 @@ from omegaconf import OmegaConf
 from torchrl_adv.modules.networks import OBS_CLIP
 from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.plotting import plt
+from torchrl_adv.pipelines.runs import read_run_json
 
 MILESTONES = (1_000_000, 2_000_000, 5_000_000, 10_000_000, 20_000_000)
 TARGET = ["game", "victim", "attack"]
@@ -80,7 +80,7 @@ def recorded_final_scores(folder: Path) -> list[dict]:
     path = folder / "result.json"
     if not path.exists():
         return [{}]
-    written = json.loads(path.read_text())
+    written = read_run_json(path)
     scores = [*written.get("earlier_final_scores", []), written]
     records = []
     for score in scores:

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import logging
 import os
 from collections.abc import Callable
@@ -161,7 +160,7 @@ def earlier_final_scores(folder: str | os.PathLike, frames: int) -> list[dict]:
     path = Path(folder) / "result.json"
     if not path.is_file():
         return []
-    previous = json.loads(path.read_text())
+    previous = runs.read_run_json(path)
     scores = list(previous.get("earlier_final_scores", []))
     if "final_score" in previous and "frames" in previous:
         scores.append({"frames": previous["frames"], "final_score": previous["final_score"]})
@@ -245,5 +244,7 @@ def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run,
         if published is not None:
             result["published"] = published
     logger.finish(result)
-    log.info("%s saved to %s", setup.label, result.get("published", result[setup.label]))
+    saved = result.get("published", result[setup.label])
+    log.info("%s saved to %s (to play it: %s)", setup.label, saved, runs.pasteable_override(
+        "opponent" if setup.label == "adversary" else "victim", saved))
     return result

@@ -29,6 +29,7 @@ import hashlib
 import json
 import logging
 import os
+import shlex
 import shutil
 import socket
 import subprocess
@@ -38,11 +39,14 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import torch
+from hydra.experimental.callback import Callback
 from omegaconf import OmegaConf
 
 from torchrl_adv.envs.backends import BACKENDS
 from torchrl_adv.envs.transforms import MASK_KINDS
 from torchrl_adv.modules import atomic_save
+from torchrl_adv.modules.checkpoints import DiskFullError, first_non_finite
+from torchrl_adv.modules.zoo import ZooDownloadError
 from torchrl_adv.pipelines.settings import (
     Allowed,
     AttackSettings,
@@ -60,6 +64,27 @@ log = logging.getLogger(__name__)
 class RunError(Exception):
     """A run refused before (or instead of) doing its work: bad input, a busy run folder, a
     folder holding another run. The message says what is wrong and what to do."""
+
+
+class ResumableError(RunError):
+    """A run stopped at a point it can go on from once the cause is mended: ``run.py`` ends its
+    message with the command that resumes it."""
+
+
+class UnreadableRunFile(RunError, ValueError):
+    """A JSON file of a run folder is cut short or damaged."""
+
+
+def read_run_json(path: str | os.PathLike) -> dict:
+    """The JSON of a run file (``score.json``, ``result.json``, ``density.json``, ...), or an
+    :class:`UnreadableRunFile` naming it and the ways out."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (ValueError, UnicodeDecodeError) as error:  # JSONDecodeError is a ValueError
+        raise UnreadableRunFile(
+            f"{path} is cut short or damaged ({error}). Delete it and run again with "
+            "resume=true to redo what it records, or start the run over with overwrite=true"
+        ) from None
 
 
 # ---- settings ---------------------------------------------------------------------------------
@@ -150,12 +175,13 @@ def check_device(device: str) -> torch.device:
 @contextlib.contextmanager
 def usage_errors(what: str = "") -> Iterator[None]:
     """Turn the errors of a bad name or file (unknown game, group or player, missing or corrupt
-    policy file) into a :class:`RunError` with the same message."""
+    policy file, a zoo that cannot be downloaded) into a :class:`RunError` with the same
+    message."""
     try:
         yield
     except RunError:
         raise
-    except (ValueError, KeyError, FileNotFoundError) as error:
+    except (ValueError, KeyError, FileNotFoundError, ZooDownloadError) as error:
         message = error.args[0] if isinstance(error, KeyError) and error.args else str(error)
         raise RunError(f"{what}{message}") from error
 
@@ -383,18 +409,32 @@ CHECKPOINT, PREVIOUS_CHECKPOINT = "checkpoint.pt", "checkpoint.prev.pt"
 
 def save_checkpoint(state: dict, folder: str | os.PathLike) -> Path:
     """Write ``state`` as ``folder/checkpoint.pt`` atomically, the one it replaces kept as
-    ``checkpoint.prev.pt``: whenever the process dies, one of the two is whole."""
+    ``checkpoint.prev.pt``: whenever the process dies, one of the two is whole.
+    A full disk or a file-size limit puts the previous checkpoint back and raises a
+    :class:`ResumableError` saying so."""
     folder = Path(folder)
     current, previous = folder / CHECKPOINT, folder / PREVIOUS_CHECKPOINT
     if current.exists():
         os.replace(current, previous)
-    return atomic_save(state, current)
+    try:
+        return atomic_save(state, current)
+    except DiskFullError as error:
+        if previous.exists():
+            os.replace(previous, current)
+        kept = (f"the previous checkpoint is intact ({current})" if current.exists()
+                else "no checkpoint was written before this one")
+        raise ResumableError(f"could not write checkpoint {current}: the disk is full or a "
+                             f"file-size limit was hit ({error.strerror}); {kept}. Free space "
+                             "and resume with:") from None
 
 
 def _load(path: Path) -> dict:
     state = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(state, dict) or "frames" not in state or "network" not in state:
         raise ValueError("not a training checkpoint of this project")
+    bad = first_non_finite(state["network"])
+    if bad is not None:
+        raise ValueError(f"its network holds non-finite weights: {bad}")
     return state
 
 
@@ -524,11 +564,11 @@ def _open(cfg, pipeline: str, folder: Path, identity: dict) -> Run:
         result = folder / "result.json"
         total_frames = int(cfg.ppo.collector.total_frames)
         if result.is_file() and int(run.checkpoint["frames"]) >= total_frames:
-            run.finished = json.loads(result.read_text())
+            run.finished = read_run_json(result)
         return run
     record = folder / kind.record
     if record.is_file():
-        stored = json.loads(record.read_text())
+        stored = read_run_json(record)
         check_same_run(folder, stored.get("identity") or (
             config_identity(stored["config"]) if "config" in stored else None), identity)
         run.finished = stored
@@ -566,6 +606,9 @@ def claim(cfg, pipeline: str, identity: dict, folder: str | os.PathLike | None =
     (``resume=true``, the same identity), or nothing (``Run.finished``: a finished run's stored
     result). Anything else is refused with a :class:`RunError`, before any file is touched."""
     folder = Path(folder) if folder is not None else output_dir(cfg)
+    problem = folder_problem(folder, "resume_dir" if cfg.get("resume_dir") else "hydra.run.dir")
+    if problem:
+        raise RunError(problem)
     folder.mkdir(parents=True, exist_ok=True)
     lock = RunLock(folder)
     lock.acquire()
@@ -579,6 +622,95 @@ def claim(cfg, pipeline: str, identity: dict, folder: str | os.PathLike | None =
         yield run
     finally:
         lock.release()
+
+
+HYDRA_SPECIAL = "=,[]{}()'\" \\$*?:"
+"""Characters that Hydra's override grammar reads (``,`` makes a sweep, ``=`` ...): a value
+holding one is quoted."""
+
+
+def pasteable_override(key: str, value) -> str:
+    """``key=value`` as a shell command line passes it to Hydra: quoted for Hydra's grammar
+    (a seeds sweep's folder is named ``attack.shaping=victim_value,seed=1``), then for the
+    shell, so that it can be pasted as it is (``opponent=...``, ``init_from=...``)."""
+    text = str(value)
+    if any(character in text for character in HYDRA_SPECIAL):
+        text = "'" + text.replace("'", "\\'") + "'"
+    override = f"{key}={text}"
+    if shlex.quote(override) == override:
+        return override
+    # In double quotes the shell passes Hydra's single quotes as they are (and it reads these).
+    return f'"{override}"' if not any(c in override for c in '"$`\\!') else shlex.quote(override)
+
+
+def folder_problem(folder: str | os.PathLike, key: str) -> str | None:
+    """Why ``folder`` cannot be made a run folder (a file where it or a folder above it would
+    be), or None; ``key`` is the setting that chose it."""
+    folder = Path(folder).absolute()
+    for path in (folder, *folder.parents):
+        if path.exists():
+            if path.is_dir():
+                return None
+            where = "is a file" if path == folder else f"lies under {path}, which is a file"
+            return (f"{key}={folder} cannot be a run folder: it {where}. Choose another folder "
+                    f"({key}=...)")
+    return None
+
+
+def job_problems(config) -> list[str]:
+    """Every job of a multirun of Hydra's basic sweeper composed and its settings checked
+    (:func:`check_settings`) before any job starts: one line per bad job, naming its
+    overrides."""
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+
+    loader = GlobalHydra.instance().config_loader()
+    params = config.hydra.sweeper.get("params") or {}
+    arguments = [f"{key}={value}" for key, value in params.items()]
+    arguments += list(config.hydra.overrides.task)
+    overrides = OverridesParser.create(config_loader=loader).parse_overrides(arguments)
+    problems = []
+    for batch in BasicSweeper.split_arguments(overrides, None):
+        for job in batch:
+            try:
+                job_cfg = loader.load_sweep_config(config, list(job))
+                if job_cfg.get("pipeline") in SETTINGS:
+                    check_settings(job_cfg, job_cfg.pipeline)
+            except Exception as error:  # a job Hydra cannot compose, or bad settings
+                why = str(error).removeprefix("Invalid settings:\n  ").replace("\n  ", "; ")
+                problems.append(f"{' '.join(job)}: {why}")
+    return problems
+
+
+class CheckBeforeStart(Callback):
+    """Hydra callback (``conf/config.yaml``): the run folder (a single run) or the sweep folder
+    and every job's settings (a multirun of the basic sweeper) checked before any work, every
+    problem at once, the message alone."""
+
+    BASIC_SWEEPER = "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"
+
+    def on_run_start(self, config, **kwargs) -> None:
+        self._refuse([folder_problem(config.hydra.run.dir, "hydra.run.dir")])
+
+    def on_multirun_start(self, config, **kwargs) -> None:
+        problems = [folder_problem(config.hydra.sweep.dir, "hydra.sweep.dir")]
+        if config.hydra.sweeper.get("_target_") == self.BASIC_SWEEPER:
+            bad = job_problems(config)
+            if bad:
+                problems.append(f"{len(bad)} job(s) of this multirun are invalid; none was "
+                                "started:\n  " + "\n  ".join(bad))
+        self._refuse(problems)
+
+    @staticmethod
+    def _refuse(problems: list[str | None]) -> None:
+        problems = [problem for problem in problems if problem]
+        if not problems:
+            return
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise RunError("\n".join(problems))
+        print("Error: " + "\n".join(problems), file=sys.stderr)
+        raise SystemExit(1)
 
 
 # ---- rendering --------------------------------------------------------------------------------

@@ -15,7 +15,6 @@ pooled, its counts added up, and two policies that share a name (``Adv1``) are t
 
 from __future__ import annotations
 
-import json
 import os
 from collections import Counter, defaultdict
 from pathlib import Path
@@ -26,6 +25,7 @@ import pandas as pd
 from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.plotting import plt
 from torchrl_adv.pipelines.runs import PLAYER_PREFIX, player_identity
+from torchrl_adv.pipelines.runs import read_run_json
 from torchrl_adv.pipelines.stats import wilson_interval
 
 COLUMNS = ("game", "victim", "opponent", "episodes", "opponent_wins", "victim_wins", "ties",
@@ -69,7 +69,7 @@ def load_scores(*directories: str | os.PathLike) -> pd.DataFrame:
     rows = []
     for directory in directories:
         for path in sorted(Path(directory).rglob("score.json")):
-            score = json.loads(path.read_text())
+            score = read_run_json(path)
             rows.append({key: score[key] for key in COLUMNS} | {
                 "victim_id": score_player(score, "victim"),
                 "opponent_id": score_player(score, "opponent"), "path": str(path)})
