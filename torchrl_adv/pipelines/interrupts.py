@@ -50,6 +50,9 @@ def stop_on_signals() -> None:
     the job off the main thread (where Python cannot install one)."""
     if threading.current_thread() is not threading.main_thread():
         return
+    # Started now, before any worker: starting it unblocks SIGINT, so it must not first start
+    # inside workers_ignore_ctrl_c; once, here, no lock of its is taken again around workers.
+    resource_tracker.ensure_running()
     for signum, default in STOP_SIGNALS.items():
         if signal.getsignal(signum) is default:
             signal.signal(signum, _stop)
@@ -65,8 +68,8 @@ def workers_ignore_ctrl_c() -> Iterator[None]:
     """Block SIGINT in this thread while the block starts worker processes: they inherit the
     mask and never see a terminal's Ctrl-C. A SIGINT that comes meanwhile is delivered after
     the block (or to another thread of this process: it is not lost). multiprocessing's
-    resource tracker is started first: starting it unblocks SIGINT."""
-    resource_tracker.ensure_running()
+    resource tracker must be running already (:func:`stop_on_signals` starts it): starting it
+    unblocks SIGINT."""
     old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
