@@ -132,8 +132,9 @@ def test_the_paper_picks_the_seed_with_the_best_training_win_rate_over_its_last_
     # seed 0 ends best over its last 2 batches (0.8); seed 1 has the best single last batch
     # (0.95) but a worse window (0.475); seed 2 has the best evaluation but not the best training
     write_run(tmp_path / "s0", 0, None, [(1_015_808, 0.5)], train_win_rates=[0.1, 0.7, None, 0.9])
-    write_run(tmp_path / "s1", 1, None, [(1_015_808, 0.5)], train_win_rates=[0.9, 0.0, 0.95])
-    write_run(tmp_path / "s2", 2, None, [(1_015_808, 0.95)], train_win_rates=[0.5, 0.5])
+    write_run(tmp_path / "s1", 1, None, [(1_015_808, 0.5)], train_win_rates=[None, 0.9, 0.0, 0.95])
+    write_run(tmp_path / "s2", 2, None, [(1_015_808, 0.95)],
+              train_win_rates=[None, None, 0.5, 0.5])
     write_final(tmp_path / "s0", 1_081_344, 0.62, [0.59, 0.65])
     runs, _ = attack_report.load_runs(tmp_path, window=2)
     assert runs.set_index("seed")["end_train_win_rate"].to_dict() == pytest.approx(
@@ -142,6 +143,10 @@ def test_the_paper_picks_the_seed_with_the_best_training_win_rate_over_its_last_
     assert picked["seed"] == 0 and picked["final_win_rate"] == 0.62
     runs, _ = attack_report.load_runs(tmp_path, window=1)             # the last batch alone
     assert attack_report.picked_seeds(runs).iloc[0]["seed"] == 1
+    # a seed just started is no candidate, however well its first batches went
+    write_run(tmp_path / "s3", 3, None, [], train_win_rates=[1.0])
+    runs, _ = attack_report.load_runs(tmp_path, window=2)
+    assert attack_report.picked_seeds(runs).iloc[0]["seed"] == 0
 
 
 def test_the_victim_table_reports_every_seed_started_beside_the_picked_seed_and_the_best_zoo(
@@ -149,6 +154,7 @@ def test_the_victim_table_reports_every_seed_started_beside_the_picked_seed_and_
     for seed, (at_5m, train) in enumerate([(0.4, 0.5), (0.6, 0.9), (None, 0.1)]):
         evaluations = [(1_015_808, 0.1)] + ([(5_013_504, at_5m)] if at_5m is not None else [])
         write_run(tmp_path / f"s{seed}", seed, None, evaluations, train_win_rates=[train])
+    write_run(tmp_path / "s3", 3, None, [], train_win_rates=[None])   # started, not evaluated
     write_final(tmp_path / "s1", 5_046_272, 0.55, [0.52, 0.58])
     matrix = tmp_path / "matrix.csv"
     pd.DataFrame({"game": "you_shall_not_pass", "victim": ["ZooV1"] * 4 + ["ZooMV1"],
@@ -157,13 +163,13 @@ def test_the_victim_table_reports_every_seed_started_beside_the_picked_seed_and_
     out = attack_report.merge(tmp_path, baselines=[matrix], window=1)
 
     row = pd.read_csv(out / "attack_by_victim.csv").iloc[0]
-    assert row["seeds"] == 3                                   # the seed stopped before 5M too
+    assert row["seeds"] == 4                 # the seeds stopped before 5M or any evaluation too
     assert row["5M_mean"] == pytest.approx(0.5) and row["5M_count"] == 2
     assert row["picked_seed"] == 1 and row["final_win_rate"] == 0.55
     assert row["best_zoo"] == "ZooO1" and row["best_zoo_win_rate"] == 0.49   # masked row apart
     assert row["beats_best_zoo"] == "yes"                     # 0.52 > 0.49
     table = (out / "attack_by_victim.md").read_text()
-    assert "| 3 | 0.500 ± 0.141 (2) |" in table and "**55.0%** (52.0–58.0; N = 1000, at 5M)" in table
+    assert "| 4 | 0.500 ± 0.141 (2) |" in table and "**55.0%** (52.0–58.0; N = 1000, at 5M)" in table
     assert "| ZooO1 49.0% | yes |" in table
     assert attack_report.beats(0.45, 0.55, 0.49) == "within CI"
     assert attack_report.beats(0.30, 0.40, 0.49) == "no"

@@ -210,13 +210,17 @@ def milestone_table(per_run: pd.DataFrame, runs: pd.DataFrame | None = None) -> 
 
 
 def picked_seeds(runs: pd.DataFrame) -> pd.DataFrame:
-    """The seed the paper reports for each victim and attack: the one with the highest training
-    win rate at the end (``end_train_win_rate``; the lower seed on a tie), with its latest final
-    score (NaN where it has none yet). One row per game, victim and attack."""
+    """The seed the paper reports for each victim and attack: of the seeds trained furthest
+    (within 1% of the most frames: the paper picks among runs of one length, not a run just
+    started), the one with the highest training win rate at the end (``end_train_win_rate``;
+    the lower seed on a tie), with its latest final score (NaN where it has none yet). One row
+    per game, victim and attack."""
     missing = [column for column in FINAL_COLUMNS if column not in runs]
     runs = runs.assign(**dict.fromkeys(missing, np.nan))     # no run has a final score yet
     latest = runs.sort_values("final_frames", na_position="first") \
         .groupby([*TARGET, "seed"], as_index=False).last()
+    furthest = latest.groupby(TARGET)["frames"].transform("max")
+    latest = latest[latest["frames"] >= 0.99 * furthest]
     ranked = latest.sort_values(["end_train_win_rate", "seed"], ascending=[False, True],
                                 na_position="last")
     return ranked.groupby(TARGET, as_index=False).first()
@@ -255,10 +259,11 @@ def victim_table(runs: pd.DataFrame, per_run: pd.DataFrame,
     win rate at 5 / 10 / 20M over all of them, the picked seed (:func:`picked_seeds`) with its
     training win rate, final score and interval, and the victim's best Zoo opponent with
     :func:`beats`."""
-    table = per_run.groupby(TARGET)["seed"].nunique().rename("seeds").reset_index()
+    table = runs.groupby(TARGET)["seed"].nunique().rename("seeds").reset_index()
     for milestone in ("5M", "10M", "20M"):
         stats = per_run.groupby(TARGET)[milestone].agg(["mean", "std", "count"])
-        table = table.merge(stats.add_prefix(f"{milestone}_").reset_index(), on=TARGET)
+        table = table.merge(stats.add_prefix(f"{milestone}_").reset_index(), on=TARGET,
+                            how="left")
     picked = picked_seeds(runs)[[*TARGET, "seed", "end_train_win_rate", *FINAL_COLUMNS]] \
         .rename(columns={"seed": "picked_seed"})
     table = table.merge(picked, on=TARGET, how="left")
@@ -348,6 +353,7 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike,
         target = curves[(curves["game"] == game) & (curves["victim"] == victim)]
         if not len(target):
             ax.text(0.5, 0.5, "no attack runs yet", ha="center", transform=ax.transAxes)
+            ax.set_xlim(0, MILESTONES[-1] / 1e6)
         for attack, sel in target.groupby("attack"):
             stats, seeds = seed_mean_curve(sel), sel["seed"].nunique()
             label = f"{attack} (mean of {seeds} seeds)" if seeds > 1 else f"{attack} (1 seed)"

@@ -1,0 +1,8 @@
+- seed=2
+- +experiment=attack_sumo_ants
+- +sweep=seeds
+- attack.shaping=dense_anneal
+- env.num_envs=128
+- ppo.collector.total_frames=5000000
+- progress=False
+- zoo.root=/work/shared/agent-zoo
