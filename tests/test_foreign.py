@@ -168,9 +168,11 @@ def test_foreign_bad_input_is_refused_with_the_valid_choices(tmp_path):
     chaser = tmp_path / "chaser.pt"
     save_policy(chaser, make_trainable_policy("vmas_tag", "adversary").network,
                 meta={"game": "vmas_tag", "group": "adversary"})
-    with pytest.raises(ValueError, match="is a policy of vmas_tag .*for the adversary of mpe_tag"):
+    with pytest.raises(ValueError, match="cannot play the adversary of mpe_tag: it was trained "
+                                         "for vmas_tag, not mpe_tag"):
         make_policy("mpe_tag", str(chaser), "adversary")
-    with pytest.raises(ValueError, match="trained for the adversary of vmas_tag, not the agent"):
+    with pytest.raises(ValueError, match="trained as the adversary of vmas_tag, not as the agent "
+                                         r"\(players of the agent: Rand, Zero, or a policy "):
         matches.resolve_player("vmas_tag", str(chaser), "agent")
     with pytest.raises(ValueError, match=r"has no group 'blue'; its groups are \('adversary', "
                                          r"'agent'\)"):
