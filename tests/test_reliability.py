@@ -34,7 +34,8 @@ from torchrl_adv.modules import (
     make_trainable_policy,
     save_policy,
 )
-from torchrl_adv.pipelines import activations, attack, defend, learner, matches, runs, score, video
+from torchrl_adv.pipelines import (activations, attack, defend, interrupts, learner, matches,
+                                   runs, score, video)
 from torchrl_adv.pipelines.runs import RunError
 
 SMOKE = ["+experiment=attack_ysnp", "ppo=smoke", "ppo.collector.total_frames=256",
@@ -313,7 +314,8 @@ def test_a_run_killed_after_its_last_batch_trains_no_more(attack_folder, zoo_roo
     ("attack", "ppo.loss.gamma=1.5", "ppo.loss.gamma must be a number in [0, 1], got 1.5"),
     ("attack", "ppo.optim.lr=0", "ppo.optim.lr must be a number > 0, got 0"),
     ("attack", "attack.shaping=curiosity",
-     "attack.shaping must be one of victim_value, dense_anneal, or a non-empty list of them"),
+     "attack.shaping must be one of victim_value, dense_anneal, victim_novelty, or a non-empty "
+     "list of them"),
     ("defend", "ppo.eval.final_episodes=-1",
      "ppo.eval.final_episodes must be an integer >= 0, got -1"),
     ("attack", "env.num_workers=0", "env.num_workers must be an integer >= 1, got 0"),
@@ -518,8 +520,6 @@ def test_sigterm_ends_a_run_as_ctrl_c_does_and_it_resumes_where_it_stopped(tmp_p
 
 
 def test_a_launchers_own_signal_handlers_are_kept():
-    from torchrl_adv.pipelines import interrupts
-
     before = {signum: signal.getsignal(signum) for signum in interrupts.STOP_SIGNALS}
     try:
         for signum, default in interrupts.STOP_SIGNALS.items():
@@ -803,3 +803,13 @@ def test_a_seeds_sweep_folder_pasted_as_a_player_is_read_as_that_path(tmp_path):
         cfg = compose("config", overrides=["+experiment=score", *shlex.split(pasted)])
     assert cfg.opponent == adversary
     assert runs.pasteable_override("opponent", "ZooO1") == "opponent=ZooO1"
+
+
+def test_the_resume_command_names_the_folder_and_resume_true():
+    argv = ["run.py", "+experiment=score", "overwrite=true", "opponent='a=b,c'"]
+    command = interrupts.resume_command(argv, "hydra.run.dir", "outputs/score/x y")
+    assert shlex.split(command) == ["python", "run.py", "+experiment=score", "opponent='a=b,c'",
+                                    "hydra.run.dir=outputs/score/x y", "resume=true"]
+    named = ["run.py", "-m", "hydra.sweep.dir=here", "resume=false"]
+    assert interrupts.resume_command(named, "hydra.sweep.dir", "there") == \
+        "python run.py -m hydra.sweep.dir=here resume=true"
