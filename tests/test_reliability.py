@@ -668,8 +668,9 @@ def test_a_full_disk_during_a_checkpoint_write_says_so_and_keeps_the_previous_on
     assert (f"could not write checkpoint {folder / 'checkpoint.pt'}: the disk is full or a "
             "file-size limit was hit (File too large); the previous checkpoint is intact"
             ) in full.stderr
+    same = [argument for argument in more if not argument.startswith("resume=")]
     assert full.stderr.strip().endswith("Free space and resume with: python run.py "
-                                        + " ".join(more) + " resume=true")
+                                        + " ".join(same) + " resume=true")
     assert (folder / "checkpoint.pt").read_bytes() == checkpoint
     assert not list(folder.glob("*.part")) and not (folder / runs.LOCK_NAME).exists()
 

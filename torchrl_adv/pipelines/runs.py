@@ -423,8 +423,9 @@ def save_checkpoint(state: dict, folder: str | os.PathLike) -> Path:
             os.replace(previous, current)
         kept = (f"the previous checkpoint is intact ({current})" if current.exists()
                 else "no checkpoint was written before this one")
+        reason = error.__cause__.strerror   # the OSError that atomic_save turned into this one
         raise ResumableError(f"could not write checkpoint {current}: the disk is full or a "
-                             f"file-size limit was hit ({error.strerror}); {kept}. Free space "
+                             f"file-size limit was hit ({reason}); {kept}. Free space "
                              "and resume with:") from None
 
 
