@@ -54,8 +54,8 @@ def test_ysnp_runner_beats_lifeless_blocker(zoo):
 
 
 def test_kick_and_defend_zoo_pairing(zoo):
-    _, victim, _ = rates("kick_and_defend", "ZooV1", "ZooO1", 32, zoo)
-    assert 0.45 <= victim <= 0.95  # reference 70.1% (3 SE at N = 32 is ±24%)
+    _, victim, _ = rates("kick_and_defend", "ZooV1", "ZooO1", 64, zoo)
+    assert 0.45 <= victim <= 0.95  # reference 70.1% (3 SE at N = 64 is ±17%)
 
 
 def test_sumo_humans_victim_beats_random(zoo):
