@@ -75,8 +75,8 @@ def attack_name(cfg) -> str:
 
 
 def recorded_final_scores(folder: Path) -> list[dict]:
-    """The final scores in a run's ``result.json`` (``final_win_rate``, ``final_episodes``,
-    ``final_frames``), its earlier ones first; one empty record where it has none."""
+    """The final scores in a run's ``result.json`` (a record of :data:`FINAL_COLUMNS` each),
+    its earlier ones first; one empty record where it has none."""
     path = folder / "result.json"
     if not path.exists():
         return [{}]
