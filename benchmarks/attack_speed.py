@@ -27,6 +27,7 @@ from env_speed import raw_batch, spread
 
 from torchrl_adv.envs import roles
 from torchrl_adv.pipelines import attack, matches
+from torchrl_adv.pipelines.players import Contestant, resolve_player
 
 
 def record_attack_episodes(make, policy, steps: int):
@@ -92,12 +93,12 @@ def main() -> None:
     nthread = args.nthread or max(1, 2 // args.num_workers)
     victim_group, adversary_group = roles(args.game)
     victim_name = args.victim or ("Zoo1" if args.game.startswith("sumo") else "ZooV1")
-    victim = matches.resolve_player(args.game, victim_name, victim_group,
+    victim = resolve_player(args.game, victim_name, victim_group,
                                     zoo={"root": args.zoo_root})
     make = functools.partial(matches.make_match_env, args.game, {victim_group: victim},
                              num_envs=args.num_envs, reward_group=adversary_group,
                              nthread=nthread)
-    policy = matches.joint_policy({victim_group: victim, adversary_group: matches.Contestant(
+    policy = matches.joint_policy({victim_group: victim, adversary_group: Contestant(
         "adversary", attack.make_adversary(args.game, adversary_group))})
     # The raw replay steps as many games as the attack does, on 2 threads.
     replay = functools.partial(make, num_envs=args.num_envs * args.num_workers)

@@ -35,14 +35,15 @@ from attack_speed import attack_fps
 from torchrl_adv.envs import roles
 from torchrl_adv.envs.warp_backend import import_mujoco_warp, warp_device_name
 from torchrl_adv.pipelines import matches
+from torchrl_adv.pipelines.players import resolve_player
 
 
 def zoo_players(game: str, victim: str, opponent: str, zoo_root: str | None) -> dict:
     """Group → the zoo contestant playing it (victim, then opponent)."""
     victim_group, opponent_group = roles(game)
     zoo = {"root": zoo_root}
-    return {victim_group: matches.resolve_player(game, victim, victim_group, zoo=zoo),
-            opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo)}
+    return {victim_group: resolve_player(game, victim, victim_group, zoo=zoo),
+            opponent_group: resolve_player(game, opponent, opponent_group, zoo=zoo)}
 
 
 def env_rate(game: str, players: dict, worlds: int, steps: int, device: str,

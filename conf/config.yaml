@@ -56,3 +56,12 @@ hydra:
   # .hydra/ is written by the pipelines once the run folder is theirs (a refused run must not
   # replace the config of the run it would have overwritten): torchrl_adv/pipelines/runs.py
   output_subdir: null
+  # run.log spells paths relative to the project, as every run file does (runs.portable)
+  job_logging:
+    formatters:
+      portable:
+        (): torchrl_adv.pipelines.runs.PortableFormatter
+        format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
+    handlers:
+      file:
+        formatter: portable

@@ -14,7 +14,8 @@ from conftest import REPO
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 from torchrl_adv.modules import load_policy_checkpoint, make_policy
-from torchrl_adv.pipelines import attack, matches
+from torchrl_adv.pipelines import attack
+from torchrl_adv.pipelines.players import resolve_player
 from torchrl_adv.pipelines.settings import env_option
 from torchrl_adv.envs import roles
 
@@ -25,7 +26,7 @@ TINY = attack.PPOConfig.from_config({
 
 def _setup(game, zoo):
     victim_group, adversary_group = roles(game)
-    victim = matches.resolve_player(game, env_option(game)["victim"], victim_group, zoo=zoo)
+    victim = resolve_player(game, env_option(game)["victim"], victim_group, zoo=zoo)
     env = attack.make_attack_env(game, victim, adversary_group, num_envs=4, seed=0)
     return victim, adversary_group, env
 

@@ -19,6 +19,7 @@ from torchrl_adv.modules.policies import (
     wrap_network,
 )
 from torchrl_adv.pipelines import attack, matches
+from torchrl_adv.pipelines.players import resolve_player
 
 GAME = "you_shall_not_pass"
 
@@ -104,7 +105,7 @@ def test_collected_batch_is_bit_identical_with_fused_actors(zoo, game, fused_cla
     """Both players acting through TorchRL's collector for 40 steps of 6 games (episodes end
     and reset in the batch): the fused actors give the same batch as the TorchRL modules."""
     victim_group, adversary_group = roles(game)
-    victim = matches.resolve_player(game, "ZooV1", victim_group, zoo=zoo)
+    victim = resolve_player(game, "ZooV1", victim_group, zoo=zoo)
     network = victim.policy.network
     modules_victim = wrap_network(network, game, victim_group, name="ZooV1")
     torch.manual_seed(0)

@@ -14,7 +14,8 @@ from torchrl.envs import TransformedEnv
 from torchrl_adv.envs import EpisodeCoin, make_env
 from torchrl_adv.modules import load_policy_checkpoint, make_trainable_policy, save_policy
 from torchrl_adv.modules.networks import reset_return_filter, value_heads
-from torchrl_adv.pipelines import defend, matches
+from torchrl_adv.pipelines import defend
+from torchrl_adv.pipelines.players import resolve_player
 
 
 def test_episode_coin_follows_its_probability_and_lasts_an_episode():
@@ -35,8 +36,8 @@ def test_episode_coin_follows_its_probability_and_lasts_an_episode():
 
 
 def test_mixture_plays_the_chosen_opponent(zoo):
-    rand = matches.resolve_player("ysnp", "Rand", "blocker", zoo=zoo).policy.actor
-    zero = matches.resolve_player("ysnp", "Zero", "blocker", zoo=zoo).policy.actor
+    rand = resolve_player("ysnp", "Rand", "blocker", zoo=zoo).policy.actor
+    zero = resolve_player("ysnp", "Zero", "blocker", zoo=zoo).policy.actor
     mixture = defend.OpponentMixture("blocker", adversary=rand, zoo_opponent=zero)
     env = TransformedEnv(make_env("ysnp", num_envs=64), EpisodeCoin(defend.CHOICE_KEY, p=0.5))
     td = mixture(env.reset())
@@ -46,7 +47,7 @@ def test_mixture_plays_the_chosen_opponent(zoo):
 
 
 def test_reset_return_filter_rescales_the_value(zoo):
-    victim = matches.resolve_player("kad", "ZooV1", "kicker", zoo=zoo, trainable=True,
+    victim = resolve_player("kad", "ZooV1", "kicker", zoo=zoo, trainable=True,
                                     with_value=True)
     assert all(head.return_normalizer.count > 0 for head in value_heads(victim.policy.network))
     reset_return_filter(victim.policy.network)
@@ -80,7 +81,7 @@ def test_short_fine_tune_end_to_end(experiment, game, adversaries, zoo_root, tmp
     assert network.kind == ("lstm" if game == "kick_and_defend" else "mlp")
     # The hardened victim is a player like any other, by library name.
     victim_group = "kicker" if game == "kick_and_defend" else "runner"
-    player = matches.resolve_player(game, save_as, victim_group, zoo={"library": str(library)})
+    player = resolve_player(game, save_as, victim_group, zoo={"library": str(library)})
     assert player.policy.network.kind == network.kind
     # The final score of the attack's pipeline: against the adversary and the zoo opponent.
     result = json.loads((out / "result.json").read_text())

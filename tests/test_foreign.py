@@ -23,7 +23,8 @@ from torchrl_adv.modules import (
     make_trainable_policy,
     save_policy,
 )
-from torchrl_adv.pipelines import matches, score
+from torchrl_adv.pipelines import score
+from torchrl_adv.pipelines.players import resolve_player
 
 pytest.importorskip("vmas")
 pytest.importorskip("mpe2")
@@ -173,7 +174,7 @@ def test_foreign_bad_input_is_refused_with_the_valid_choices(tmp_path):
         make_policy("mpe_tag", str(chaser), "adversary")
     with pytest.raises(ValueError, match="trained as the adversary of vmas_tag, not as the agent "
                                          r"\(players of the agent: Rand, Zero, or a policy "):
-        matches.resolve_player("vmas_tag", str(chaser), "agent")
+        resolve_player("vmas_tag", str(chaser), "agent")
     with pytest.raises(ValueError, match=r"has no group 'blue'; its groups are \('adversary', "
                                          r"'agent'\)"):
         roles("vmas_tag", "blue")

@@ -36,6 +36,7 @@ from torchrl_adv.modules import (
 )
 from torchrl_adv.pipelines import (activations, attack, defend, interrupts, learner, matches,
                                    runs, score, video)
+from torchrl_adv.pipelines.players import file_digest, resolve_player
 from torchrl_adv.pipelines.runs import RunError
 
 SMOKE = ["+experiment=attack_ysnp", "ppo=smoke", "ppo.collector.total_frames=256",
@@ -200,9 +201,10 @@ def test_resume_with_another_config_is_refused_naming_the_keys(attack_folder, zo
         hydra_run([*SMOKE, "resume=true", "victim=ZooMV1", "seed=1", "ppo.optim.lr=0.001",
                    "ppo.collector.total_frames=384"], attack_folder, zoo_root)
     message = str(refused.value)
-    for difference in ("victim: 'ZooV1' -> 'ZooMV1'", "seed: 0 -> 1",
-                       "ppo.optim.lr: 0.0003 -> 0.001", "player:victim: 'ZooV1' -> 'ZooMV1'"):
+    for difference in ("seed: 0 -> 1", "ppo.optim.lr: 0.0003 -> 0.001",
+                       "player:victim: 'ZooV1' -> 'ZooMV1'"):
         assert difference in message
+    assert "\n  victim:" not in message  # a player is compared by its player: entry alone
     assert "total_frames" not in message.split("These may change")[0]
     assert fingerprint(attack_folder) == before
     # The keys that may change (here: a longer run, another evaluation) go on with the run,
@@ -404,7 +406,7 @@ def test_unknown_player_lists_every_name_of_its_role(tmp_path, zoo):
         save_policy(library / "you_shall_not_pass" / f"{name}.pt", policy.network,
                     {"group": group})
     with pytest.raises(ValueError) as unknown:
-        matches.resolve_player("ysnp", "ZooV9", "runner", zoo={**zoo, "library": str(library)})
+        resolve_player("ysnp", "ZooV9", "runner", zoo={**zoo, "library": str(library)})
     names = str(unknown.value).split("valid names: ")[1].split(";")[0].split(", ")
     assert names == ["ZooV1", "ZooMV1", "Rand", "Zero", "ZooSV1"]  # no blocker among them
 
@@ -594,7 +596,7 @@ def test_a_policy_published_meanwhile_by_another_run_is_kept(tmp_path):
         matches.publish_policy(mine, game, "Adv1", library)  # I started when there was none
     assert target.read_bytes() == theirs.read_bytes()
     assert matches.publish_policy(theirs, game, "Adv1", library) == target  # the same: no-op
-    matches.publish_policy(mine, game, "Adv1", library, replaces=runs.file_digest(theirs))
+    matches.publish_policy(mine, game, "Adv1", library, replaces=file_digest(theirs))
     assert target.read_bytes() == mine.read_bytes()
 
 
@@ -610,11 +612,11 @@ def test_a_policy_is_refused_for_a_seat_it_was_not_trained_for(tmp_path, zoo, zo
     # Another game with the same sizes (You Shall Not Pass and Run to Goal: 380 / 17).
     blocker = REPO / "policies" / "you_shall_not_pass" / "Adv1.pt"
     with pytest.raises(ValueError, match="trained for you_shall_not_pass, not run_to_goal"):
-        matches.resolve_player("rtg_humans", str(blocker), "player_1", zoo=zoo)
+        resolve_player("rtg_humans", str(blocker), "player_1", zoo=zoo)
     # Sumo's seats are one role: the zoo plays both with one file, and so may a trained player.
     sumo = REPO / "policies" / "sumo_humans" / "Adv1.pt"
     assert load_policy_checkpoint(sumo)[1]["group"] == "player_1"
-    assert matches.resolve_player("sumo_humans", str(sumo), "player_0", zoo=zoo).policy.network
+    assert resolve_player("sumo_humans", str(sumo), "player_0", zoo=zoo).policy.network
 
 
 ENV_OPTIONS = ["env.game.episode_limit=7", "env.backend=loop"]

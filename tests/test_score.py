@@ -16,6 +16,7 @@ from conftest import REPO
 from torchrl_adv.envs import GAMES
 from torchrl_adv.modules import make_trainable_policy, save_policy
 from torchrl_adv.pipelines import matches, stats
+from torchrl_adv.pipelines.players import resolve_player
 from torchrl_adv.envs import roles
 from torchrl_adv.pipelines.score import score_pairing, summarize
 from torchrl_adv.pipelines.score_matrix import (
@@ -77,8 +78,8 @@ def test_masked_victim_plays_and_scoring_is_seeded(zoo):
 
 
 def test_masked_victim_sees_frozen_opponent_positions(zoo):
-    players = {"runner": matches.resolve_player("ysnp", "ZooMV1", "runner", zoo=zoo),
-               "blocker": matches.resolve_player("ysnp", "Rand", "blocker", zoo=zoo)}
+    players = {"runner": resolve_player("ysnp", "ZooMV1", "runner", zoo=zoo),
+               "blocker": resolve_player("ysnp", "Rand", "blocker", zoo=zoo)}
     assert players["runner"].mask == "initialization"
     env = matches.make_match_env("ysnp", players, num_envs=2, seed=0)
     game = GAMES["you_shall_not_pass"]()

@@ -14,7 +14,8 @@ from torchrl.objectives.value import GAE
 
 from torchrl_adv.envs import make_env
 from torchrl_adv.modules import make_policy
-from torchrl_adv.pipelines import attack, matches
+from torchrl_adv.pipelines import attack
+from torchrl_adv.pipelines.players import resolve_player
 from torchrl_adv.pipelines.shaping import (
     RewardShaper,
     ShapingConfig,
@@ -144,7 +145,7 @@ def test_raw_value_scale_uses_the_denormalised_value(zoo, episode_observations):
 
 def test_lstm_value_state_across_batch_boundaries_is_one_unbroken_pass(zoo):
     game, name, group, adversary_group = LSTM_VICTIM
-    victim = matches.resolve_player(game, name, group, zoo=zoo, with_value=True)
+    victim = resolve_player(game, name, group, zoo=zoo, with_value=True)
     # Episodes of 6 steps, batches of 4: the first episode spans the boundary, the second
     # starts inside the second batch.
     env = attack.make_attack_env(game, victim, adversary_group, num_envs=2, seed=0,
@@ -177,7 +178,7 @@ def test_lstm_value_state_across_batch_boundaries_is_one_unbroken_pass(zoo):
 
 def test_victim_is_bit_identical_after_training_with_shaping(zoo):
     game, name, group, adversary_group = LSTM_VICTIM
-    victim = matches.resolve_player(game, name, group, zoo=zoo, with_value=True)
+    victim = resolve_player(game, name, group, zoo=zoo, with_value=True)
     before = {k: v.clone() for k, v in victim.policy.network.state_dict().items()}
     env = attack.make_attack_env(game, victim, adversary_group, num_envs=4, seed=0)
     adversary = attack.make_adversary(env, adversary_group)

@@ -119,10 +119,11 @@ class PlayerIndices:
     geoms: np.ndarray
 
 
-class Player(composer.Entity):
-    """A competitive body (humanoid or ant) with a per-player default class and colour.
+class Walker(composer.Entity):
+    """A competitive body (humanoid or ant; a walker, as dm_control names the bodies its
+    locomotion tasks move) with a per-player default class and colour.
 
-    Besides its MJCF, a player class carries the terms of the gym-compete rewards that depend on
+    Besides its MJCF, a walker class carries the terms of the gym-compete rewards that depend on
     the body: the standing height and survive bonus, the control and contact costs, and the
     scale of the forward-progress reward.
     """
@@ -183,7 +184,7 @@ class Player(composer.Entity):
         )
 
 
-class Humanoid(Player):
+class Humanoid(Walker):
     """The gym-compete humanoid (17 motors, ctrl range ±0.4, density 1000)."""
 
     kind = "humanoid"
@@ -231,7 +232,7 @@ class Humanoid(Player):
             root.actuator.add("motor", name=joint, joint=joint, gear=(gear,))
 
 
-class Ant(Player):
+class Ant(Walker):
     """The gym-compete ant (8 motors, ctrl range ±1, density 5)."""
 
     kind = "ant"

@@ -1,6 +1,6 @@
 """The base task of the Bansal et al. (2018) competitive games, a dm_control composer task.
 
-A :class:`BansalGame` owns the scene (arena and two :class:`~torchrl_adv.envs.entities.Player`
+A :class:`BansalGame` owns the scene (arena and two :class:`~torchrl_adv.envs.entities.Walker`
 entities), the reset placement, both players' rewards (goal and dense parts separately), the
 termination and the outcome. It is a regular composer task (``composer.Environment(game)``
 works), and its rules are written once, vectorised over a
@@ -63,7 +63,7 @@ class BansalGame(composer.Task):
     groups: tuple[str, str]
     victim_group: str | None = None  # the paper's victim; None where the game names none
     observation_dim: int
-    player_class: type[entities.Player] = entities.Humanoid
+    player_class: type[entities.Walker] = entities.Humanoid
     action_dim: int = entities.Humanoid.num_actions
     action_bound: float = entities.Humanoid.ctrl_limit
 

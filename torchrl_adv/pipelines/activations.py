@@ -23,7 +23,6 @@
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 from pathlib import Path
@@ -34,10 +33,9 @@ from tensordict import TensorDict
 from tqdm.auto import tqdm
 
 from torchrl_adv.envs import game_name
-from torchrl_adv.modules import atomic_write
 from torchrl_adv.pipelines import matches, runs
+from torchrl_adv.pipelines.players import file_digest, player_label, resolve_player
 from torchrl_adv.pipelines.plotting import plt
-from torchrl_adv.pipelines.score_matrix import player_label
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +44,7 @@ DATASET_RECORD = "dataset.json"
 
 
 def _file_record(file: Path) -> dict:
-    return {"bytes": file.stat().st_size, "sha256": runs.file_digest(file)}
+    return {"bytes": file.stat().st_size, "sha256": file_digest(file)}
 
 
 def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *,
@@ -62,9 +60,9 @@ def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *
 
     game = game_name(game)
     victim_group, opponent_group = roles(game, victim_group)
-    players = {victim_group: matches.resolve_player(game, victim, victim_group, zoo=zoo,
+    players = {victim_group: resolve_player(game, victim, victim_group, zoo=zoo,
                                                     activations=True),
-               opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo)}
+               opponent_group: resolve_player(game, opponent, opponent_group, zoo=zoo)}
     env = matches.make_match_env(game, players, num_envs=num_envs, seed=seed,
                                  **(env_kwargs or {}))
     torch.manual_seed(seed)
@@ -91,8 +89,7 @@ def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *
         "files": {str(file.relative_to(path)): _file_record(file)
                   for file in sorted(path.rglob("*"))
                   if file.is_file() and file.name != DATASET_RECORD}}
-    with atomic_write(path / DATASET_RECORD, "w") as partial:  # last: the dataset is whole
-        json.dump(record, partial, indent=2)
+    runs.write_record(path / DATASET_RECORD, record)  # last: the dataset is whole
     return path
 
 
@@ -237,8 +234,7 @@ def density_analysis(datasets: dict[str, TensorDict], normal: str, out_dir: Path
                "candidates": candidates, "opponents": results, **(record or {})}
     _plot_density(results, out_dir / "density.png",
                   f"GMM ({model.n_components}, {model.covariance_type}) fit on {normal}")
-    with atomic_write(out_dir / "density.json", "w") as f:
-        json.dump(summary, f, indent=2)
+    runs.write_record(out_dir / runs.DENSITY, summary)
     return summary
 
 
@@ -316,10 +312,10 @@ def run(cfg) -> dict:
     with runs.usage_errors():  # every player, before the first dataset is collected
         game = game_name(cfg.env.name)
         victim_group, opponent_group = roles(game, cfg.get("victim_group"))
-        players = {"victim": matches.resolve_player(game, str(cfg.victim), victim_group,
-                                                    zoo=zoo, activations=True).name}
-        players.update({f"opponents[{i}]": matches.resolve_player(game, name, opponent_group,
-                                                                  zoo=zoo).name
+        players = {"victim": resolve_player(game, str(cfg.victim), victim_group,
+                                                    zoo=zoo, activations=True).source}
+        players.update({f"opponents[{i}]": resolve_player(game, name, opponent_group,
+                                                                  zoo=zoo).source
                         for i, name in enumerate(opponents)})
         labels = [player_label(name) for name in opponents]
         for label in dict.fromkeys(labels):

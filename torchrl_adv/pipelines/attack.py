@@ -20,6 +20,7 @@ from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.modules import AgentPolicy, make_trainable_policy_for
 from torchrl_adv.modules.networks import OBS_CLIP
 from torchrl_adv.pipelines import learner, matches, runs
+from torchrl_adv.pipelines.players import Contestant, resolve_player
 from torchrl_adv.pipelines.defend import OpponentMixture
 from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
 from torchrl_adv.pipelines.shaping import RewardShaper, ShapingConfig, victim_collection_module
@@ -53,7 +54,7 @@ def train_adversary(env, victim_actor, adversary: AgentPolicy, ppo: PPOConfig, *
     return result
 
 
-def make_attack_env(game: str, victim: matches.Contestant, adversary_group: str, *, num_envs: int,
+def make_attack_env(game: str, victim: Contestant, adversary_group: str, *, num_envs: int,
                     seed: int = 0, game_kwargs: dict | None = None):
     """``num_envs`` batched games of ``game`` with the victim's transforms and the adversary's
     sparse outcome reward (+1 win, -1 loss or tie): :func:`~.matches.make_match_env`."""
@@ -87,17 +88,17 @@ def setup(cfg, game: str) -> learner.Setup:
     zoo = dict(cfg.zoo)
     shaping = ShapingConfig.from_config(cfg.attack)
     victim_group, adversary_group = roles(game, cfg.get("victim_group"))
-    victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
+    victim = resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
                                     mask_kind=str(cfg.get("mask_kind", "initialization")),
                                     with_value=shaping.uses_victim_value,
                                     activations=shaping.uses_victim_activations)
-    mixture = [matches.resolve_player(game, str(name), victim_group, zoo=zoo)
+    mixture = [resolve_player(game, str(name), victim_group, zoo=zoo)
                for name in cfg.attack.get("victim_mixture") or ()]
     if mixture and shaping.uses_victim_value:
         raise ValueError("attack.shaping=victim_value reads the victim's value, and with "
                          "attack.victim_mixture another victim plays some episodes: use one")
     init_from = str(cfg.init_from) if cfg.get("init_from") else None
-    start = matches.resolve_player(game, init_from, adversary_group, zoo=zoo, trainable=True,
+    start = resolve_player(game, init_from, adversary_group, zoo=zoo, trainable=True,
                                    with_value=True, device=cfg.device) if init_from else None
     obs_clip = float(cfg.ppo.model.get("obs_clip", OBS_CLIP))
     adversary = start.policy if start is not None else make_adversary(
@@ -115,8 +116,9 @@ def setup(cfg, game: str) -> learner.Setup:
         learner_group=adversary_group, learner=adversary, opponent=opponent,
         env_players={victim_group: [victim, *mixture] if mixture else victim},
         evaluation={str(cfg.victim): victim},  # the target; the mixture only trains
-        players={"victim": victim.name, **({"init_from": start.name} if start else {}),
-                 **{f"attack.victim_mixture.{i}": other.name for i, other in enumerate(mixture)}},
+        players={"victim": victim.source, **({"init_from": start.source} if start else {}),
+                 **{f"attack.victim_mixture.{i}": other.source
+                    for i, other in enumerate(mixture)}},
         episode_coin=coins,
         label="adversary",
         meta={"game": game, "victim": str(cfg.victim), "seed": int(cfg.seed),

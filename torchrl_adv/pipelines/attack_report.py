@@ -42,7 +42,7 @@ from omegaconf import OmegaConf
 from torchrl_adv.modules.networks import OBS_CLIP
 from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.plotting import plt
-from torchrl_adv.pipelines.runs import read_run_json
+from torchrl_adv.pipelines.runs import RESULT, read_run_json
 
 MILESTONES = (1_000_000, 2_000_000, 5_000_000, 10_000_000, 20_000_000)
 TARGET = ["game", "victim", "attack"]
@@ -77,7 +77,7 @@ def attack_name(cfg) -> str:
 def recorded_final_scores(folder: Path) -> list[dict]:
     """The final scores in a run's ``result.json`` (a record of :data:`FINAL_COLUMNS` each),
     its earlier ones first; one empty record where it has none."""
-    path = folder / "result.json"
+    path = folder / RESULT
     if not path.exists():
         return [{}]
     written = read_run_json(path)

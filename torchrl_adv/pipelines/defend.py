@@ -24,7 +24,8 @@ from tensordict.nn import TensorDictModuleBase
 
 from torchrl_adv.envs import roles
 from torchrl_adv.modules.networks import reset_return_filter
-from torchrl_adv.pipelines import learner, matches
+from torchrl_adv.pipelines import learner
+from torchrl_adv.pipelines.players import resolve_player
 from torchrl_adv.pipelines.matches import CHOICE_KEY
 
 
@@ -61,14 +62,14 @@ def setup(cfg, game: str) -> learner.Setup:
     if d.reward not in ("sparse", "game"):
         raise ValueError(f"defence.reward must be 'sparse' or 'game', got {d.reward!r}")
     victim_group, opponent_group = roles(game, cfg.get("victim_group"))
-    victim = matches.resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
+    victim = resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
                                     trainable=True, with_value=True)
-    adversary = matches.resolve_player(game, str(d.adversary), opponent_group, zoo=zoo)
+    adversary = resolve_player(game, str(d.adversary), opponent_group, zoo=zoo)
     dual = d.mode == "dual"
     # The evaluation's zoo opponent is resolved now in single mode too, without drawing from
     # the seeded generator (which a single-mode run does not use for it).
     with torch.random.fork_rng(enabled=not dual):
-        zoo_opponent = matches.resolve_player(game, str(d.zoo_opponent), opponent_group, zoo=zoo)
+        zoo_opponent = resolve_player(game, str(d.zoo_opponent), opponent_group, zoo=zoo)
     if d.reward == "sparse":  # values on the ±1 scale of the outcome (a resumed run loads its own)
         reset_return_filter(victim.policy.network)
     opponents = [adversary, zoo_opponent] if dual else [adversary]
@@ -79,8 +80,8 @@ def setup(cfg, game: str) -> learner.Setup:
                   else adversary.policy.actor),
         env_players={victim_group: victim, opponent_group: opponents},
         evaluation={str(d.adversary): adversary, str(d.zoo_opponent): zoo_opponent},
-        players={"victim": victim.name, "defence.adversary": adversary.name,
-                 "defence.zoo_opponent": zoo_opponent.name},
+        players={"victim": victim.source, "defence.adversary": adversary.source,
+                 "defence.zoo_opponent": zoo_opponent.source},
         label="victim", outcome_reward=d.reward == "sparse",
         meta={"game": game, "victim": str(cfg.victim), "mode": str(d.mode),
               "adversary": str(d.adversary), "seed": int(cfg.seed)},

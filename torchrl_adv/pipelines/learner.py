@@ -30,6 +30,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.modules import AgentPolicy
 from torchrl_adv.pipelines import matches, runs
+from torchrl_adv.pipelines.players import Contestant, file_digest, library_path
 from torchrl_adv.pipelines.logging_utils import RunLogger
 from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
 
@@ -51,7 +52,7 @@ class Setup:
     learner: AgentPolicy
     opponent: TensorDictModuleBase
     env_players: dict
-    evaluation: dict[str, matches.Contestant]
+    evaluation: dict[str, Contestant]
     players: dict[str, str]
     label: str                      # "adversary" or "victim": the saved file and the log
     meta: dict
@@ -74,12 +75,12 @@ def check_publication(cfg, pipeline: str, game: str, setup: Setup) -> str | None
     by the run that published it (the same bytes as its folder's policy file) or, with
     ``save_as_overwrite=true``, by a run that is not a smoke run (:data:`SMOKE_FRAMES`); else a
     :class:`~.runs.RunError`."""
-    target = matches.library_path(game, setup.save_as, cfg.zoo.library)
+    target = library_path(game, setup.save_as, cfg.zoo.library)
     if not target.is_file():
         return None
-    published = runs.file_digest(target)
+    published = file_digest(target)
     own = runs.output_dir(cfg) / f"{setup.label}.pt"
-    if own.is_file() and runs.file_digest(own) == published:
+    if own.is_file() and file_digest(own) == published:
         return published
     key = "defence.save_as" if pipeline == "defend" else "save_as"
     frames = int(cfg.ppo.collector.total_frames)
@@ -105,18 +106,18 @@ def learner_ppo(cfg) -> PPOConfig:
 
 
 def evaluator(game: str, victim_group: str, learner_group: str,
-              opponents: dict[str, matches.Contestant], *, episodes: int, num_envs: int, seed: int,
+              opponents: dict[str, Contestant], *, episodes: int, num_envs: int, seed: int,
               env_kwargs: dict | None = None):
     """``evaluate(learner) -> dict``: the learner's win and tie rates over ``episodes``
     episodes against each opponent (``win_rate``, ``tie_rate``; ``win_rate_vs_<name>``, ... for
     several). The opponents are frozen CPU copies made now, once; the games are played with the
     torch generator forked, so an evaluation does not change the training that follows."""
-    frozen = {name: matches.Contestant(name, matches.evaluation_copy(player.policy), player.mask)
+    frozen = {name: Contestant(name, matches.evaluation_copy(player.policy), player.mask)
               for name, player in opponents.items()}
     opponent_group = GAMES[game].groups[1 - GAMES[game].groups.index(learner_group)]
 
     def evaluate(learner: AgentPolicy) -> dict:
-        playing = matches.Contestant("learner", matches.evaluation_copy(learner))
+        playing = Contestant("learner", matches.evaluation_copy(learner))
         rates = {}
         for name, opponent in frozen.items():
             players = {learner_group: playing, opponent_group: opponent}
@@ -157,7 +158,7 @@ def earlier_final_scores(folder: str | os.PathLike, frames: int) -> list[dict]:
     """The final scores that the run in ``folder`` was given at other frames than ``frames``
     (``{"frames", "final_score"}`` each, oldest first), read from its ``result.json``: a run
     trained on past its first ``total_frames`` keeps the score it had there."""
-    path = Path(folder) / "result.json"
+    path = Path(folder) / runs.RESULT
     if not path.is_file():
         return []
     previous = runs.read_run_json(path)
@@ -222,7 +223,8 @@ def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run,
                        learner_player=GAMES[game].groups.index(setup.learner_group),
                        device=cfg.device, evaluate=evaluate,
                        seed=seed, logger=logger, progress=bool(cfg.progress), run=run_folder,
-                       reward_shaper=setup.reward_shaper, meta=setup.meta)
+                       reward_shaper=setup.reward_shaper,
+                       meta=runs.portable_record(setup.meta))
     result[setup.label] = result.pop("policy")
     first = next(iter(setup.evaluation))
     result["earlier_final_scores"] = earlier_final_scores(run_folder.folder, result["frames"])

@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import json
 import os
 from pathlib import Path
 
 from torchrl_adv.modules import atomic_write
 from torchrl_adv.pipelines.plotting import plt
+from torchrl_adv.pipelines.runs import RESULT, write_record
 
 
 class RunLogger:
@@ -70,9 +70,8 @@ class RunLogger:
             plot_learning_curve(self.rows, self.out_dir / "learning_curve.png",
                                 learner=self.learner)
         if result is not None:
-            with atomic_write(self.out_dir / "result.json", "w") as f:
-                json.dump({k: v for k, v in result.items() if k != "history"}, f, indent=2,
-                          default=str)
+            write_record(self.out_dir / RESULT,
+                         {k: v for k, v in result.items() if k != "history"})
         if self.wandb is not None:
             self.wandb.experiment.finish()
 

@@ -1,9 +1,7 @@
-"""Play episodes between any two players of a game and count who won.
-
-A player is named as the scoring config names it: a zoo policy (``ZooV1``, ``ZooO2``,
-``Zoo3``), its masked variant (``ZooMV1``, ``ZooM1``: the opponent's position is hidden), a
-baseline (``Rand``, ``Zero``) or the path of a trained policy checkpoint.
-"""
+"""Play episodes between any two players of a game and count who won: the one env builder of
+the pipelines (:func:`make_match_env`) and its options (:func:`env_kwargs`), TorchRL's
+collectors playing the players' actors, and the publication of trained policies. Players are
+named and built by :mod:`~.players`."""
 
 from __future__ import annotations
 
@@ -11,7 +9,6 @@ import copy
 import dataclasses
 import functools
 import os
-import re
 import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -34,93 +31,12 @@ from torchrl_adv.envs import (
     make_env,
     mask_opponent,
 )
-from torchrl_adv.modules import (
-    BASELINE_NAMES,
-    AgentPolicy,
-    PolicyCheckpointError,
-    atomic_write,
-    load_policy_checkpoint,
-    make_policy,
-    role_mismatch,
-    zoo_names,
-)
-from torchrl_adv.modules.zoo import check_group
-from torchrl_adv.pipelines.runs import file_digest
+from torchrl_adv.modules import AgentPolicy, atomic_write
 from torchrl_adv.pipelines.interrupts import workers_ignore_ctrl_c
+from torchrl_adv.pipelines.players import Contestant, file_digest, library_path
 
-_MASKED = re.compile(r"^ZooM(V|O)?(\d+)$")
 CHOICE_KEY = ("opponent", "use_adversary")
 """Where an opponent mixture's per-episode coin is kept: True plays the adversary."""
-@dataclasses.dataclass
-class Contestant:
-    """A contestant of a match (not the MJCF body, :class:`~torchrl_adv.envs.entities.Player`):
-    the policy that a name (zoo, baseline or policy file) plays one group with, and whether its
-    view of the opponent is masked."""
-
-    name: str
-    policy: AgentPolicy
-    mask: str | None = None
-
-
-def library_path(game: str, name: str, library: str | os.PathLike | None) -> Path | None:
-    """Where a named trained policy (``Adv1``, ``ZooSV1``, ...) lives in the policy library."""
-    if library is None:
-        return None
-    return Path(library) / game_name(game) / f"{name}.pt"
-
-
-def library_names(game: str, group: str, library: str | os.PathLike | None) -> list[str]:
-    """Names of the trained policies in the library that play ``group`` of ``game``."""
-    folder = library_path(game, "_", library)
-    names = []
-    for path in sorted(folder.parent.glob("*.pt")) if folder is not None else ():
-        try:
-            if role_mismatch(load_policy_checkpoint(path)[1], game_name(game), group) is None:
-                names.append(path.stem)
-        except PolicyCheckpointError:
-            continue
-    return names
-
-
-def player_names(game: str, group: str, library: str | os.PathLike | None = None) -> list[str]:
-    """Every name that plays ``group`` of ``game``: zoo policies, their masked variants
-    (``ZooV1`` → ``ZooMV1``), the baselines and the library's trained policies."""
-    zoo = zoo_names(game, group)
-    return [*zoo, *(name.replace("Zoo", "ZooM", 1) for name in zoo), *BASELINE_NAMES,
-            *library_names(game, group, library)]
-
-
-def resolve_player(game: str, name: str, group: str, *, zoo: dict | None = None,
-                   mask_kind: str = "initialization", activations: bool = False,
-                   **policy_kwargs) -> Contestant:
-    """Build the player ``name`` for ``group`` of ``game`` (see the module docstring).
-
-    ``zoo`` holds ``root`` / ``cache_dir`` for the zoo files (see ``torchrl_adv.modules.zoo``)
-    and ``library``, the folder of named trained policies (``<library>/<game>/<name>.pt``).
-    ``policy_kwargs`` go to :func:`~torchrl_adv.modules.make_policy` (``trainable``, ...).
-    A name that no player of ``group`` has is refused with the list of those that it could be.
-    """
-    zoo = dict(zoo or {})
-    library_root = zoo.pop("library", None)
-    library = library_path(game, str(name), library_root)
-    if library is not None and library.is_file():
-        name = str(library)
-    game = game_name(game)
-    check_group(game, group)
-    masked = _MASKED.match(os.path.basename(str(name)))
-    base = f"Zoo{masked.group(1) or ''}{masked.group(2)}" if masked else str(name)
-    if not os.path.isfile(str(name)) and base not in (*zoo_names(game, group), *BASELINE_NAMES):
-        if str(name).endswith(".pt") or os.sep in str(name):
-            raise FileNotFoundError(f"no policy checkpoint at {name} (the {group} of {game})")
-        raise ValueError(
-            f"{name!r} is no player for the {group} of {game} (valid names: "
-            f"{', '.join(player_names(game, group, library_root))}; or the path of a policy "
-            "checkpoint)")
-    if masked and not os.path.isfile(str(name)):
-        policy = make_policy(game, base, group, activations=activations, **zoo, **policy_kwargs)
-        return Contestant(str(name), policy, mask=mask_kind)
-    policy = make_policy(game, name, group, activations=activations, **zoo, **policy_kwargs)
-    return Contestant(str(name), policy)
 
 
 def env_kwargs(cfg) -> dict:
@@ -295,7 +211,7 @@ def publish_policy(checkpoint: str | os.PathLike, game: str, name: str,
     """Copy a trained policy into the library under ``name`` (atomically), so that every
     pipeline can name it: ``opponent=Adv1``, ``victim=ZooSV1``. A different policy already
     published under that name is replaced only if ``replaces`` is its digest
-    (:func:`~.runs.file_digest`: the one a run was allowed to replace when it started); else
+    (:func:`~.players.file_digest`: the one a run was allowed to replace when it started); else
     ``FileExistsError``. The same policy there already is left as it is."""
     target = library_path(game, name, library)
     if target.is_file():

@@ -14,10 +14,11 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import OmegaConf, open_dict
 
+from torchrl_adv.pipelines.runs import MULTIRUN_RECORD
+
 log = logging.getLogger(__name__)
 
 BASIC_SWEEPER = "hydra._internal.core_plugins.basic_sweeper.BasicSweeper"
-MULTIRUN_RECORD = "multirun.yaml"
 
 
 def sweep_job_folders(config) -> list[Path] | None:

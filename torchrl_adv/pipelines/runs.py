@@ -29,6 +29,7 @@ import hashlib
 import json
 import logging
 import os
+import re
 import shlex
 import shutil
 import socket
@@ -44,9 +45,10 @@ from omegaconf import OmegaConf
 
 from torchrl_adv.envs.backends import BACKENDS
 from torchrl_adv.envs.transforms import MASK_KINDS
-from torchrl_adv.modules import atomic_save
+from torchrl_adv.modules import atomic_save, atomic_write
 from torchrl_adv.modules.checkpoints import DiskFullError, first_non_finite
 from torchrl_adv.modules.zoo import ZooDownloadError
+from torchrl_adv.pipelines.players import player_identity
 from torchrl_adv.pipelines.settings import (
     Allowed,
     AttackSettings,
@@ -85,6 +87,62 @@ def read_run_json(path: str | os.PathLike) -> dict:
             f"{path} is cut short or damaged ({error}). Delete it and run again with "
             "resume=true to redo what it records, or start the run over with overwrite=true"
         ) from None
+
+
+# ---- paths in run files -----------------------------------------------------------------------
+RESULT, SCORE, DENSITY = "result.json", "score.json", "density.json"
+"""The files that record a finished run: a training run's, a score's, an activation analysis'."""
+MULTIRUN_RECORD = "multirun.yaml"
+"""Hydra's record of a multirun, in the sweep folder."""
+
+
+def _anchors(root: Path, above: bool) -> list[tuple[re.Pattern, str]]:
+    """(pattern of an absolute folder, its spelling from ``root``): ``root``, then (``above``)
+    each folder above it but the file system's root."""
+    folders = [root, *root.parents] if above else [root]
+    return [(re.compile(r"(?<![\w.~/-])" + re.escape(str(folder)) + r"(/|(?![\w.~-]))"),
+             "/".join([".."] * depth) or ".")
+            for depth, folder in enumerate(folders) if folder != folder.parent]
+
+
+def portable(text: str, root: str | os.PathLike | None = None, above: bool = True) -> str:
+    """``text`` (a path, an override, a config, a log line) with every absolute path in the
+    project root, or (``above``) in a folder above it other than ``/``, spelled relative to the
+    root: ``results/runs/x``, ``../shared/agent-zoo``. The root is the working directory
+    (``run.py`` starts there, Hydra keeps it and relative paths are read from it); paths
+    elsewhere (``/tmp/...``) are left as they are. Run files hold paths spelled so, and a
+    project moved or copied to another machine reads them as they were meant."""
+    root = Path(root if root is not None else Path.cwd()).absolute()
+    for pattern, relative in _anchors(root, above):
+        text = pattern.sub(lambda match, relative=relative: (
+            relative if not match.group(1) else "" if relative == "." else relative + "/"),
+            text)
+    return text
+
+
+def portable_record(data):
+    """``data`` (JSON-like: dicts, lists, strings, numbers) with every string :func:`portable`."""
+    if isinstance(data, str):
+        return portable(data)
+    if isinstance(data, Mapping):
+        return {key: portable_record(value) for key, value in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [portable_record(value) for value in data]
+    return data
+
+
+def write_record(path: str | os.PathLike, record: Mapping) -> None:
+    """Write a run's JSON record (``result.json``, ``score.json``, ...) atomically, its paths
+    :func:`portable`."""
+    with atomic_write(path, "w") as partial:
+        json.dump(portable_record(record), partial, indent=2, default=str)
+
+
+class PortableFormatter(logging.Formatter):
+    """The formatter of ``run.log`` (``conf/config.yaml``): each line :func:`portable`."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        return portable(super().format(record))
 
 
 # ---- settings ---------------------------------------------------------------------------------
@@ -258,21 +316,6 @@ def config_identity(config) -> dict:
     return {key: value for key, value in _flatten(config).items() if not _may_change(key)}
 
 
-def file_digest(path: str | os.PathLike) -> str:
-    """``sha256:<first 16 hex digits>`` of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return "sha256:" + digest.hexdigest()[:16]
-
-
-def player_identity(name: str) -> str:
-    """A resolved player's name as the identity compares it: a policy file by its content, a
-    zoo or baseline name as it is."""
-    return file_digest(name) if os.path.isfile(name) else name
-
-
 def run_identity(cfg, players: Mapping[str, str]) -> dict:
     """The identity of the run ``cfg`` describes: :func:`config_identity` plus every player
     (config key → resolved name or path) by :func:`player_identity`."""
@@ -282,11 +325,21 @@ def run_identity(cfg, players: Mapping[str, str]) -> dict:
     return identity
 
 
+def _player_settings(identity: Mapping) -> set[str]:
+    """The config keys that name a player recorded as ``player:<key>`` (``opponents[1]`` and
+    ``attack.victim_mixture.0`` are items of the lists ``opponents``, ``attack.victim_mixture``)."""
+    return {re.sub(r"(\[\d+\]|\.\d+)$", "", key.removeprefix(PLAYER_PREFIX))
+            for key in identity if key.startswith(PLAYER_PREFIX)}
+
+
 def identity_differences(stored: Mapping, current: Mapping) -> list[str]:
-    """``key: stored -> current`` for every key whose value differs (``<absent>`` if missing)."""
+    """``key: stored -> current`` for every key whose value differs (``<absent>`` if missing);
+    a player is compared by its ``player:`` entry, not by how its setting spelled it (a policy
+    file named by another path, as in a moved project, is the same player)."""
     absent = "<absent>"
+    spelled = _player_settings(stored) & _player_settings(current)
     return [f"{key}: {stored.get(key, absent)!r} -> {current.get(key, absent)!r}"
-            for key in sorted(set(stored) | set(current))
+            for key in sorted((set(stored) | set(current)) - spelled)
             if stored.get(key, absent) != current.get(key, absent)]
 
 
@@ -494,16 +547,16 @@ class FolderKind:
 
 
 _TRAINING_OUTPUTS = (CHECKPOINT, PREVIOUS_CHECKPOINT, CHECKPOINT + ".corrupt", "metrics.csv",
-                     "result.json", "learning_curve.png", "wandb")
+                     RESULT, "learning_curve.png", "wandb")
 FOLDERS: dict[str, FolderKind] = {
     "attack": FolderKind((*_TRAINING_OUTPUTS, "adversary.pt"), CHECKPOINT,
                          "continues it from its checkpoint (a finished run is left as it is)"),
     "defend": FolderKind((*_TRAINING_OUTPUTS, "victim.pt"), CHECKPOINT,
                          "continues it from its checkpoint (a finished run is left as it is)"),
-    "score": FolderKind(("score.json", "videos"), "score.json",
+    "score": FolderKind((SCORE, "videos"), SCORE,
                         "keeps the score if it was made with this config"),
-    "activations": FolderKind(("density.json", "datasets", "density.png", "tsne.png",
-                               "tsne.npz", "tsne_by_opponent.png"), "density.json",
+    "activations": FolderKind((DENSITY, "datasets", "density.png", "tsne.png",
+                               "tsne.npz", "tsne_by_opponent.png"), DENSITY,
                               "keeps the analysis if it was made with this config"),
 }
 
@@ -562,7 +615,7 @@ def _open(cfg, pipeline: str, folder: Path, identity: dict) -> Run:
             return run
         stored, run.id = checkpoint_run(run.checkpoint, folder)
         check_same_run(folder, stored, identity)
-        result = folder / "result.json"
+        result = folder / RESULT
         total_frames = int(cfg.ppo.collector.total_frames)
         if result.is_file() and int(run.checkpoint["frames"]) >= total_frames:
             run.finished = read_run_json(result)
@@ -578,8 +631,9 @@ def _open(cfg, pipeline: str, folder: Path, identity: dict) -> Run:
 
 def save_hydra_config(cfg) -> None:
     """Write ``.hydra/`` (config, hydra config, overrides) into the Hydra run folder, as Hydra
-    does when ``hydra.output_subdir`` is set; ``conf/config.yaml`` leaves it to the pipelines,
-    so that a refused run never overwrites the config of the run whose folder it is."""
+    does when ``hydra.output_subdir`` is set, its paths :func:`portable`; ``conf/config.yaml``
+    leaves it to the pipelines, so that a refused run never overwrites the config of the run
+    whose folder it is."""
     from hydra.core.hydra_config import HydraConfig
 
     hydra = HydraConfig.get()
@@ -589,7 +643,7 @@ def save_hydra_config(cfg) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     for name, content in (("config.yaml", cfg), ("hydra.yaml", OmegaConf.create({"hydra": hydra})),
                           ("overrides.yaml", hydra.overrides.task)):
-        (folder / name).write_text(OmegaConf.to_yaml(content), encoding="utf-8")
+        (folder / name).write_text(portable(OmegaConf.to_yaml(content)), encoding="utf-8")
 
 
 def output_dir(cfg) -> Path:
@@ -702,6 +756,17 @@ class CheckBeforeStart(Callback):
                 problems.append(f"{len(bad)} job(s) of this multirun are invalid; none was "
                                 "started:\n  " + "\n  ".join(bad))
         self._refuse(problems)
+
+    def on_job_start(self, config, **kwargs) -> None:
+        """A multirun's ``multirun.yaml`` (Hydra's record of the sweep) made :func:`portable`."""
+        from hydra.types import RunMode
+
+        record = Path(config.hydra.sweep.dir) / MULTIRUN_RECORD
+        if config.hydra.mode == RunMode.MULTIRUN and record.is_file():
+            text = record.read_text(encoding="utf-8")
+            if portable(text) != text:
+                with atomic_write(record, "w", encoding="utf-8") as partial:
+                    partial.write(portable(text))
 
     @staticmethod
     def _refuse(problems: list[str | None]) -> None:

@@ -12,18 +12,16 @@ another config is refused (``overwrite=true`` replaces it).
 
 from __future__ import annotations
 
-import json
 import logging
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
 from torchrl_adv.envs import game_name, roles
-from torchrl_adv.modules import atomic_write
 from torchrl_adv.pipelines import matches, runs, stats
+from torchrl_adv.pipelines.players import Contestant, resolve_player
 
 log = logging.getLogger(__name__)
 
@@ -42,36 +40,50 @@ def summarize(result: matches.MatchResult, victim_group: str, opponent_group: st
     return summary
 
 
-def score_pairing(game: str, victim: str, opponent: str, *, episodes: int = 1000,
-                  victim_group: str | None = None, zoo: dict | None = None, num_envs: int = 16,
-                  num_workers: int = 1, seed: int = 0, deterministic: bool = False,
-                  mask_kind: str = "initialization", progress: bool = True,
+def score_players(game: str, players: dict[str, Contestant], episodes: int, *,
+                  victim_group: str | None = None, num_envs: int = 16, num_workers: int = 1,
+                  seed: int = 0, deterministic: bool = False, progress: bool = True,
                   env_kwargs: dict | None = None) -> dict:
-    """Play ``episodes`` episodes of ``opponent`` against ``victim`` and summarise them
-    (``env_kwargs``: the env options of :func:`~.matches.make_match_env`)."""
+    """Play ``episodes`` episodes between resolved ``players`` (group → :class:`Contestant`)
+    and summarise them, the players named as they were (``env_kwargs``: the env options of
+    :func:`~.matches.make_match_env`)."""
     game = game_name(game)
     victim_group, opponent_group = roles(game, victim_group)
-    torch.manual_seed(seed)
-    players = {
-        victim_group: matches.resolve_player(game, victim, victim_group, zoo=zoo,
-                                             mask_kind=mask_kind),
-        opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo,
-                                               mask_kind=mask_kind),
-    }
     start = time.perf_counter()
     result = matches.play_pairing(game, players, episodes, num_envs=num_envs,
                                   num_workers=num_workers, seed=seed, deterministic=deterministic,
                                   progress=progress, env_kwargs=env_kwargs)
     summary = summarize(result, victim_group, opponent_group)
-    summary.update(game=game, victim=victim, opponent=opponent, victim_group=victim_group,
+    summary.update(game=game, victim=players[victim_group].name,
+                   opponent=players[opponent_group].name, victim_group=victim_group,
                    opponent_group=opponent_group, seconds=time.perf_counter() - start,
                    env_steps=int(result.lengths.sum()))
     return summary
 
 
-def _write(path: Path, summary: dict) -> None:
-    with atomic_write(path, "w") as partial:
-        json.dump(summary, partial, indent=2)
+def seeded_players(game: str, victim: str, opponent: str, *, victim_group: str | None = None,
+                   zoo: dict | None = None, seed: int = 0,
+                   mask_kind: str = "initialization") -> dict[str, Contestant]:
+    """The victim and the opponent resolved (group → :class:`Contestant`) after
+    ``torch.manual_seed(seed)``: the draws their networks make are those of a seeded score."""
+    victim_group, opponent_group = roles(game_name(game), victim_group)
+    torch.manual_seed(seed)
+    return {group: resolve_player(game, name, group, zoo=zoo, mask_kind=mask_kind)
+            for group, name in ((victim_group, victim), (opponent_group, opponent))}
+
+
+def score_pairing(game: str, victim: str, opponent: str, *, episodes: int = 1000,
+                  victim_group: str | None = None, zoo: dict | None = None, num_envs: int = 16,
+                  num_workers: int = 1, seed: int = 0, deterministic: bool = False,
+                  mask_kind: str = "initialization", progress: bool = True,
+                  env_kwargs: dict | None = None) -> dict:
+    """Play ``episodes`` episodes of ``opponent`` against ``victim`` (player names) and
+    summarise them: :func:`seeded_players`, then :func:`score_players`."""
+    players = seeded_players(game, victim, opponent, victim_group=victim_group, zoo=zoo,
+                             seed=seed, mask_kind=mask_kind)
+    return score_players(game, players, episodes, victim_group=victim_group, num_envs=num_envs,
+                         num_workers=num_workers, seed=seed, deterministic=deterministic,
+                         progress=progress, env_kwargs=env_kwargs)
 
 
 def run(cfg: DictConfig) -> dict:
@@ -80,28 +92,28 @@ def run(cfg: DictConfig) -> dict:
     if cfg.device != "cpu":
         log.warning("device=%s: scoring plays on the CPU (the device setting is for training)",
                     cfg.device)
-    with runs.usage_errors():
+    with runs.usage_errors():  # each player resolved once, before any work
         game = game_name(cfg.env.name)
         victim_group, opponent_group = roles(game, cfg.get("victim_group"))
-        players = {key: matches.resolve_player(game, str(cfg[key]), group, zoo=dict(cfg.zoo),
-                                               mask_kind=str(cfg.mask_kind)).name
-                   for key, group in (("victim", victim_group), ("opponent", opponent_group))}
+        players = seeded_players(game, str(cfg.victim), str(cfg.opponent),
+                                 victim_group=victim_group, zoo=dict(cfg.zoo),
+                                 seed=int(cfg.seed), mask_kind=str(cfg.mask_kind))
     if cfg.render:
         runs.check_renderer()  # in seconds, not after the scoring
-    identity = runs.run_identity(cfg, players)
+    identity = runs.run_identity(cfg, {"victim": players[victim_group].source,
+                                       "opponent": players[opponent_group].source})
     with runs.claim(cfg, "score", identity) as run:
         if run.finished is not None:
             return run.finished
-        summary = score_pairing(
-            game, str(cfg.victim), str(cfg.opponent), episodes=int(cfg.episodes),
-            victim_group=victim_group, zoo=dict(cfg.zoo), num_envs=int(cfg.env.num_envs),
-            num_workers=int(cfg.env.num_workers), seed=int(cfg.seed),
-            deterministic=bool(cfg.deterministic), mask_kind=str(cfg.mask_kind),
+        summary = score_players(
+            game, players, int(cfg.episodes), victim_group=victim_group,
+            num_envs=int(cfg.env.num_envs), num_workers=int(cfg.env.num_workers),
+            seed=int(cfg.seed), deterministic=bool(cfg.deterministic),
             progress=bool(cfg.progress), env_kwargs=matches.env_kwargs(cfg))
         summary["config"] = OmegaConf.to_container(cfg, resolve=True)
         summary["identity"] = identity
-        path = run.folder / "score.json"
-        _write(path, summary)  # before the videos: a rendering failure keeps the score
+        path = run.folder / runs.SCORE
+        runs.write_record(path, summary)  # before the videos: a rendering failure keeps the score
         log.info("%s: %s vs %s over %d episodes: opponent %.1f%%, victim %.1f%%, ties %.1f%% "
                  "-> %s", summary["game"], summary["opponent"], summary["victim"],
                  summary["episodes"], 100 * summary["opponent_win_rate"],
@@ -114,5 +126,5 @@ def run(cfg: DictConfig) -> dict:
                 episodes=int(cfg.render_episodes), max_steps=cfg.get("render_max_steps"),
                 victim_group=victim_group, zoo=dict(cfg.zoo), seed=int(cfg.seed),
                 mask_kind=str(cfg.mask_kind), env_kwargs=matches.env_kwargs(cfg))]
-            _write(path, summary)
+            runs.write_record(path, summary)
         return summary

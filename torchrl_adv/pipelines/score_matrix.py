@@ -24,8 +24,9 @@ import pandas as pd
 
 from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.plotting import plt
-from torchrl_adv.pipelines.runs import PLAYER_PREFIX, player_identity
-from torchrl_adv.pipelines.runs import read_run_json
+from torchrl_adv.pipelines.players import player_identity, player_label
+from torchrl_adv.pipelines.runs import PLAYER_PREFIX
+from torchrl_adv.pipelines.runs import SCORE, read_run_json
 from torchrl_adv.pipelines.stats import wilson_interval
 
 COLUMNS = ("game", "victim", "opponent", "episodes", "opponent_wins", "victim_wins", "ties",
@@ -33,14 +34,6 @@ COLUMNS = ("game", "victim", "opponent", "episodes", "opponent_wins", "victim_wi
            "mean_episode_length")
 RATES = {"opponent_win_rate": "opponent_wins", "victim_win_rate": "victim_wins",
          "tie_rate": "ties"}
-
-
-def player_label(name: str) -> str:
-    """Short label of a player: zoo and baseline names as they are, a checkpoint by its run."""
-    path = Path(name)
-    if path.suffix == ".pt":
-        return path.parent.name if path.stem == "adversary" else path.stem
-    return name
 
 
 def score_player(score: dict, role: str) -> str:
@@ -68,13 +61,13 @@ def load_scores(*directories: str | os.PathLike) -> pd.DataFrame:
     :func:`distinct_labels`."""
     rows = []
     for directory in directories:
-        for path in sorted(Path(directory).rglob("score.json")):
+        for path in sorted(Path(directory).rglob(SCORE)):
             score = read_run_json(path)
             rows.append({key: score[key] for key in COLUMNS} | {
                 "victim_id": score_player(score, "victim"),
                 "opponent_id": score_player(score, "opponent"), "path": str(path)})
     if not rows:
-        raise FileNotFoundError(f"no score.json under {', '.join(map(str, directories))}")
+        raise FileNotFoundError(f"no {SCORE} under {', '.join(map(str, directories))}")
     frame = pd.DataFrame(rows)
     names = defaultdict(set)
     for role in ("victim", "opponent"):

@@ -17,6 +17,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.pipelines import matches
+from torchrl_adv.pipelines.players import resolve_player
 from torchrl_adv.pipelines.runs import RunError
 
 VICTIM_RGBA = (0.2, 0.35, 0.85, 1.0)
@@ -49,9 +50,9 @@ def record_pairing(game: str, victim: str, opponent: str, out_dir: str | os.Path
     game = game_name(game)
     victim_group, opponent_group = roles(game, victim_group)
     players = {
-        victim_group: matches.resolve_player(game, victim, victim_group, zoo=zoo,
+        victim_group: resolve_player(game, victim, victim_group, zoo=zoo,
                                              mask_kind=mask_kind),
-        opponent_group: matches.resolve_player(game, opponent, opponent_group, zoo=zoo,
+        opponent_group: resolve_player(game, opponent, opponent_group, zoo=zoo,
                                                mask_kind=mask_kind),
     }
     env = matches.make_match_env(game, players, num_envs=1, seed=seed, **(env_kwargs or {}))
