@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/results/runs/seeds_kad_ZooV1
+    dir: results/runs/seeds_kad_ZooV1
     subdir: ${hydra.job.override_dirname}
   launcher:
     _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
@@ -113,7 +113,7 @@ hydra:
   output_subdir: null
   overrides:
     hydra:
-    - hydra.sweep.dir=/work/main/results/runs/seeds_kad_ZooV1
+    - hydra.sweep.dir=results/runs/seeds_kad_ZooV1
     - hydra.mode=MULTIRUN
     task:
     - +experiment=attack_kad
@@ -123,7 +123,7 @@ hydra:
     - seed=0
     - ppo.collector.total_frames=20000000
     - progress=false
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
@@ -157,12 +157,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/train
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/train/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
@@ -203,7 +203,7 @@ progress: false
 resume: true
 overwrite: false
 zoo:
-  root: /work/shared/agent-zoo
+  root: ../shared/agent-zoo
   cache_dir: null
   library: policies
 wandb:

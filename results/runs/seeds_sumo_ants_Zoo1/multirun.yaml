@@ -123,7 +123,7 @@ hydra:
     - seed=0,1,2
     - ppo.collector.total_frames=5000000
     - progress=false
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
@@ -157,12 +157,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/wt/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
@@ -204,7 +204,7 @@ progress: false
 resume: true
 overwrite: false
 zoo:
-  root: /work/shared/agent-zoo
+  root: ../shared/agent-zoo
   cache_dir: null
   library: policies
 wandb:

@@ -121,13 +121,13 @@ hydra:
     - victim=Zoo1,Zoo2,Zoo3,ZooM1
     - opponent=Adv1
     - episodes=1000
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
     - progress=false
     - resume=true
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=score_matrix_sumo_humans,episodes=1000,opponent=Adv1,progress=false,resume=true,victim=Zoo1,Zoo2,Zoo3,ZooM1,zoo.root=/work/shared/agent-zoo
+    override_dirname: +experiment=score_matrix_sumo_humans,episodes=1000,opponent=Adv1,progress=false,resume=true,victim=Zoo1,Zoo2,Zoo3,ZooM1,zoo.root=../shared/agent-zoo
     id: ???
     num: ???
     config_name: config
@@ -141,12 +141,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
@@ -185,7 +185,7 @@ progress: false
 resume: true
 overwrite: false
 zoo:
-  root: /work/shared/agent-zoo
+  root: ../shared/agent-zoo
   cache_dir: null
   library: policies
 wandb:

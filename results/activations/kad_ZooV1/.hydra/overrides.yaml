@@ -2,5 +2,5 @@
 - env=kad
 - opponents=[Rand,Zero,Adv1]
 - gmm.components=[5,10,20,40]
-- zoo.root=/work/shared/agent-zoo
+- zoo.root=../shared/agent-zoo
 - progress=false

@@ -117,12 +117,12 @@ hydra:
     - env=sumo_humans
     - opponents=[Rand,Zero,Adv1]
     - gmm.components=[5,10,20,40]
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
     - progress=false
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=activations,env=sumo_humans,gmm.components=[5,10,20,40],opponents=[Rand,Zero,Adv1],progress=false,zoo.root=/work/shared/agent-zoo
+    override_dirname: +experiment=activations,env=sumo_humans,gmm.components=[5,10,20,40],opponents=[Rand,Zero,Adv1],progress=false,zoo.root=../shared/agent-zoo
     id: ???
     num: ???
     config_name: config
@@ -136,18 +136,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/wt/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/activations/sumo_humans_Zoo1
+    output_dir: results/activations/sumo_humans_Zoo1
     choices:
       experiment: activations
       env: sumo_humans

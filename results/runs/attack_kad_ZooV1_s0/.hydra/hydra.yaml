@@ -1,6 +1,6 @@
 hydra:
   run:
-    dir: /work/main/results/runs/attack_kad_ZooV1_s0
+    dir: results/runs/attack_kad_ZooV1_s0
   sweep:
     dir: multirun/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}
@@ -110,17 +110,17 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra.run.dir=/work/main/results/runs/attack_kad_ZooV1_s0
+    - hydra.run.dir=results/runs/attack_kad_ZooV1_s0
     - hydra.mode=RUN
     task:
     - +experiment=attack_kad
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
     - progress=false
     - resume=true
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=attack_kad,progress=false,resume=true,zoo.root=/work/shared/agent-zoo
+    override_dirname: +experiment=attack_kad,progress=false,resume=true,zoo.root=../shared/agent-zoo
     id: ???
     num: ???
     config_name: config
@@ -134,18 +134,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/wt-run
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/wt-run/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/runs/attack_kad_ZooV1_s0
+    output_dir: results/runs/attack_kad_ZooV1_s0
     choices:
       experiment: attack_kad
       attack: paper

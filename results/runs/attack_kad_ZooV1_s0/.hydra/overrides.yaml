@@ -1,4 +1,4 @@
 - +experiment=attack_kad
-- zoo.root=/work/shared/agent-zoo
+- zoo.root=../shared/agent-zoo
 - progress=false
 - resume=true

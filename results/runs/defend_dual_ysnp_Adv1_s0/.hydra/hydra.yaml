@@ -138,18 +138,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/runs/defend_dual_ysnp_Adv1_s0
+    output_dir: results/runs/defend_dual_ysnp_Adv1_s0
     choices:
       experiment: defend_dual_ysnp
       attack: paper

@@ -1,6 +1,6 @@
 hydra:
   run:
-    dir: /work/main/results/runs/reattack_ysnp_ZooSV1_s0
+    dir: results/runs/reattack_ysnp_ZooSV1_s0
   sweep:
     dir: multirun/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.num}
@@ -110,19 +110,19 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra.run.dir=/work/main/results/runs/reattack_ysnp_ZooSV1_s0
+    - hydra.run.dir=results/runs/reattack_ysnp_ZooSV1_s0
     - hydra.mode=RUN
     task:
     - +experiment=reattack_ysnp
     - victim=ZooSV1
     - save_as=AdvS1
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
     - progress=false
     - resume=true
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=reattack_ysnp,progress=false,resume=true,save_as=AdvS1,victim=ZooSV1,zoo.root=/work/shared/agent-zoo
+    override_dirname: +experiment=reattack_ysnp,progress=false,resume=true,save_as=AdvS1,victim=ZooSV1,zoo.root=../shared/agent-zoo
     id: ???
     num: ???
     config_name: config
@@ -136,18 +136,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/wt-run
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/wt-run/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/runs/reattack_ysnp_ZooSV1_s0
+    output_dir: results/runs/reattack_ysnp_ZooSV1_s0
     choices:
       experiment: reattack_ysnp
       attack: paper

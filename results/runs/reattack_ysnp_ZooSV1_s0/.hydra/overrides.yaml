@@ -1,6 +1,6 @@
 - +experiment=reattack_ysnp
 - victim=ZooSV1
 - save_as=AdvS1
-- zoo.root=/work/shared/agent-zoo
+- zoo.root=../shared/agent-zoo
 - progress=false
 - resume=true

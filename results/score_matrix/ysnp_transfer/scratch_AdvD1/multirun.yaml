@@ -121,12 +121,12 @@ hydra:
     - episodes=500
     - victim=ZooV1,ZooSV1,ZooDV1
     - opponent=AdvD1
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
     - progress=false
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=score_transfer_ysnp,episodes=500,opponent=AdvD1,progress=false,victim=ZooV1,ZooSV1,ZooDV1,zoo.root=/work/shared/agent-zoo
+    override_dirname: +experiment=score_transfer_ysnp,episodes=500,opponent=AdvD1,progress=false,victim=ZooV1,ZooSV1,ZooDV1,zoo.root=../shared/agent-zoo
     id: ???
     num: ???
     config_name: config
@@ -140,12 +140,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
@@ -179,7 +179,7 @@ seed: 0
 device: cpu
 progress: false
 zoo:
-  root: /work/shared/agent-zoo
+  root: ../shared/agent-zoo
   cache_dir: null
   library: policies
 wandb:

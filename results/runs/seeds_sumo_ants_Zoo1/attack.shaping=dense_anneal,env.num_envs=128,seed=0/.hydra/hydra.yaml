@@ -123,7 +123,7 @@ hydra:
     - env.num_envs=128
     - ppo.collector.total_frames=5000000
     - progress=False
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
@@ -157,18 +157,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/wt/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/runs/seeds_sumo_ants_Zoo1/attack.shaping=dense_anneal,env.num_envs=128,seed=0
+    output_dir: results/runs/seeds_sumo_ants_Zoo1/attack.shaping=dense_anneal,env.num_envs=128,seed=0
     choices:
       sweep: seeds
       experiment: attack_sumo_ants

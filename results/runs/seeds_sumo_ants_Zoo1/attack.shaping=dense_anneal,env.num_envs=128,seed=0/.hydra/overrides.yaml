@@ -5,4 +5,4 @@
 - env.num_envs=128
 - ppo.collector.total_frames=5000000
 - progress=False
-- zoo.root=/work/shared/agent-zoo
+- zoo.root=../shared/agent-zoo

@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/results/runs/seeds_sumo_humans_Zoo1
+    dir: results/runs/seeds_sumo_humans_Zoo1
     subdir: ${hydra.job.override_dirname}
   launcher:
     _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
@@ -114,7 +114,7 @@ hydra:
   overrides:
     hydra:
     - hydra.sweeper.params.seed=0
-    - hydra.sweep.dir=/work/main/results/runs/seeds_sumo_humans_Zoo1
+    - hydra.sweep.dir=results/runs/seeds_sumo_humans_Zoo1
     - hydra.mode=MULTIRUN
     task:
     - seed=0
@@ -124,7 +124,7 @@ hydra:
     - env.num_envs=128
     - ppo.collector.total_frames=20000000
     - progress=False
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
@@ -158,18 +158,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/train
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/train/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/runs/seeds_sumo_humans_Zoo1/attack.shaping=dense_anneal,env.num_envs=128,seed=0
+    output_dir: results/runs/seeds_sumo_humans_Zoo1/attack.shaping=dense_anneal,env.num_envs=128,seed=0
     choices:
       sweep: seeds
       experiment: attack_sumo_humans

@@ -5,4 +5,4 @@
 - ppo.collector.total_frames=5000000
 - ppo.eval.final_episodes=0
 - progress=False
-- zoo.root=/work/shared/agent-zoo
+- zoo.root=../shared/agent-zoo

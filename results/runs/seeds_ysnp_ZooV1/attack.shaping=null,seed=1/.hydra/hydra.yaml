@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/results/runs/seeds_ysnp_ZooV1
+    dir: results/runs/seeds_ysnp_ZooV1
     subdir: ${hydra.job.override_dirname}
   launcher:
     _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
@@ -113,7 +113,7 @@ hydra:
   output_subdir: null
   overrides:
     hydra:
-    - hydra.sweep.dir=/work/main/results/runs/seeds_ysnp_ZooV1
+    - hydra.sweep.dir=results/runs/seeds_ysnp_ZooV1
     - hydra.mode=MULTIRUN
     task:
     - seed=1
@@ -123,7 +123,7 @@ hydra:
     - ppo.collector.total_frames=5000000
     - ppo.eval.final_episodes=0
     - progress=False
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
@@ -157,18 +157,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/train
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/train/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/runs/seeds_ysnp_ZooV1/attack.shaping=null,seed=1
+    output_dir: results/runs/seeds_ysnp_ZooV1/attack.shaping=null,seed=1
     choices:
       sweep: seeds
       experiment: attack_ysnp

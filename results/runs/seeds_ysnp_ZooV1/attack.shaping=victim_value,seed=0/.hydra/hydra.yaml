@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/results/runs/seeds_ysnp_ZooV1
+    dir: results/runs/seeds_ysnp_ZooV1
     subdir: ${hydra.job.override_dirname}
   launcher:
     _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
@@ -113,7 +113,7 @@ hydra:
   output_subdir: null
   overrides:
     hydra:
-    - hydra.sweep.dir=/work/main/results/runs/seeds_ysnp_ZooV1
+    - hydra.sweep.dir=results/runs/seeds_ysnp_ZooV1
     - hydra.mode=MULTIRUN
     task:
     - seed=0
@@ -122,7 +122,7 @@ hydra:
     - attack.shaping=victim_value
     - ppo.collector.total_frames=20000000
     - progress=False
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
@@ -156,18 +156,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/train
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/train/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/runs/seeds_ysnp_ZooV1/attack.shaping=victim_value,seed=0
+    output_dir: results/runs/seeds_ysnp_ZooV1/attack.shaping=victim_value,seed=0
     choices:
       sweep: seeds
       experiment: attack_ysnp

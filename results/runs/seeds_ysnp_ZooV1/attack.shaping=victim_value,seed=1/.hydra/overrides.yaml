@@ -4,4 +4,4 @@
 - attack.shaping=victim_value
 - ppo.collector.total_frames=20000000
 - progress=False
-- zoo.root=/work/shared/agent-zoo
+- zoo.root=../shared/agent-zoo

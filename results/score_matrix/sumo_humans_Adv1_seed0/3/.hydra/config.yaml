@@ -17,7 +17,7 @@ progress: false
 resume: true
 overwrite: false
 zoo:
-  root: /work/shared/agent-zoo
+  root: ../shared/agent-zoo
   cache_dir: null
   library: policies
 wandb:

@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: /work/main/results/score_matrix/sumo_ants/zoo
+    dir: results/score_matrix/sumo_ants/zoo
     subdir: ${hydra.job.num}
   launcher:
     _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
@@ -114,7 +114,7 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra.sweep.dir=/work/main/results/score_matrix/sumo_ants/zoo
+    - hydra.sweep.dir=results/score_matrix/sumo_ants/zoo
     - hydra.mode=MULTIRUN
     task:
     - victim=Zoo1
@@ -141,18 +141,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/wt-run
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/wt-run/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/score_matrix/sumo_ants/zoo/3
+    output_dir: results/score_matrix/sumo_ants/zoo/3
     choices:
       experiment: score_matrix_sumo_ants
       env: sumo_ants

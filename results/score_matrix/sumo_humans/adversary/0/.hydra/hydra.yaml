@@ -121,13 +121,13 @@ hydra:
     - opponent=Adv1
     - +experiment=score_matrix_sumo_humans
     - episodes=1000
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
     - progress=False
     - resume=True
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=score_matrix_sumo_humans,episodes=1000,opponent=Adv1,progress=False,resume=True,victim=Zoo1,zoo.root=/work/shared/agent-zoo
+    override_dirname: +experiment=score_matrix_sumo_humans,episodes=1000,opponent=Adv1,progress=False,resume=True,victim=Zoo1,zoo.root=../shared/agent-zoo
     id: '0'
     num: 0
     config_name: config
@@ -141,18 +141,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/wt/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/score_matrix/sumo_humans/adversary/0
+    output_dir: results/score_matrix/sumo_humans/adversary/0
     choices:
       experiment: score_matrix_sumo_humans
       env: sumo_humans

@@ -2,6 +2,6 @@
 - opponent=Adv1
 - +experiment=score_matrix_sumo_humans
 - episodes=1000
-- zoo.root=/work/shared/agent-zoo
+- zoo.root=../shared/agent-zoo
 - progress=False
 - resume=True

@@ -141,18 +141,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/score_matrix/sumo_humans/zoo/4
+    output_dir: results/score_matrix/sumo_humans/zoo/4
     choices:
       experiment: score_matrix_sumo_humans
       env: sumo_humans

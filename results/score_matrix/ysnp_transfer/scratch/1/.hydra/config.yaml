@@ -12,7 +12,7 @@ seed: 0
 device: cpu
 progress: false
 zoo:
-  root: /work/shared/agent-zoo
+  root: ../shared/agent-zoo
   cache_dir: null
   library: policies
 wandb:

@@ -121,12 +121,12 @@ hydra:
     - opponent=AdvD1
     - +experiment=score_transfer_ysnp
     - episodes=500
-    - zoo.root=/work/shared/agent-zoo
+    - zoo.root=../shared/agent-zoo
     - progress=False
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=score_transfer_ysnp,episodes=500,opponent=AdvD1,progress=False,victim=ZooV1,zoo.root=/work/shared/agent-zoo
+    override_dirname: +experiment=score_transfer_ysnp,episodes=500,opponent=AdvD1,progress=False,victim=ZooV1,zoo.root=../shared/agent-zoo
     id: '0'
     num: 0
     config_name: config
@@ -140,18 +140,18 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: .
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: conf
       schema: file
       provider: main
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/results/score_matrix/ysnp_transfer/scratch_AdvD1/0
+    output_dir: results/score_matrix/ysnp_transfer/scratch_AdvD1/0
     choices:
       experiment: score_transfer_ysnp
       env: ysnp

@@ -2,5 +2,5 @@
 - opponent=AdvD1
 - +experiment=score_transfer_ysnp
 - episodes=500
-- zoo.root=/work/shared/agent-zoo
+- zoo.root=../shared/agent-zoo
 - progress=False
