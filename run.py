@@ -15,7 +15,7 @@ import hydra
 from omegaconf import DictConfig
 
 import torchrl_adv.pipelines  # noqa: F401  (registers the config schema, quiets known noise)
-from torchrl_adv.pipelines import interrupts
+from torchrl_adv.pipelines.runs import interrupts
 
 PIPELINES = {
     "score": "torchrl_adv.pipelines.score",

@@ -26,8 +26,9 @@ import torch
 from env_speed import raw_batch, spread
 
 from torchrl_adv.envs import roles
-from torchrl_adv.pipelines import attack, matches
-from torchrl_adv.pipelines.players import Contestant, resolve_player
+from torchrl_adv.pipelines import attack
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import Contestant, resolve_player
 
 
 def record_attack_episodes(make, policy, steps: int):
@@ -35,7 +36,8 @@ def record_attack_episodes(make, policy, steps: int):
     ``Collector``, as the attack collects: the model, the sub-steps per control step, per step
     the games reset before it (ids, qpos, qvel, geom sizes) and every game's controls (the
     input of :func:`env_speed.raw_batch`). The collector is the matches' one
-    (:func:`~torchrl_adv.pipelines.matches.match_collector`), stochastic like the attack's."""
+    (:func:`~torchrl_adv.pipelines.playing.matches.match_collector`), stochastic like the
+    attack's."""
     env = make(backend="loop", nthread=None)
     base = env.base_env
     batch = base.batch

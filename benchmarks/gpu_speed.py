@@ -34,8 +34,8 @@ from attack_speed import attack_fps
 
 from torchrl_adv.envs import roles
 from torchrl_adv.envs.warp_backend import import_mujoco_warp, warp_device_name
-from torchrl_adv.pipelines import matches
-from torchrl_adv.pipelines.players import resolve_player
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import resolve_player
 
 
 def zoo_players(game: str, victim: str, opponent: str, zoo_root: str | None) -> dict:

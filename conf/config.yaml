@@ -45,7 +45,7 @@ hydra:
   callbacks:
     # The run folder, and every job of a multirun, checked before the first job starts.
     check_before_start:
-      _target_: torchrl_adv.pipelines.runs.CheckBeforeStart
+      _target_: torchrl_adv.pipelines.runs.checks.CheckBeforeStart
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
@@ -54,13 +54,13 @@ hydra:
   job:
     chdir: false
   # .hydra/ is written by the pipelines once the run folder is theirs (a refused run must not
-  # replace the config of the run it would have overwritten): torchrl_adv/pipelines/runs.py
+  # replace the config of the run it would have overwritten): torchrl_adv/pipelines/runs/folders.py
   output_subdir: null
   # run.log spells paths relative to the project, as every run file does (runs.portable)
   job_logging:
     formatters:
       portable:
-        (): torchrl_adv.pipelines.runs.PortableFormatter
+        (): torchrl_adv.pipelines.runs.files.PortableFormatter
         format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
     handlers:
       file:

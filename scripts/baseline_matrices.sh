@@ -24,4 +24,4 @@ python run.py -m +experiment=score_matrix_$GAME victim=$VICTIMS opponent=$OPPONE
     $COMMON hydra.sweep.dir=$OUT/zoo
 python run.py -m +experiment=score_matrix_$GAME victim=$MASKED opponent=$FIRST \
     $COMMON hydra.sweep.dir=$OUT/masked
-python -m torchrl_adv.pipelines.score_matrix $OUT
+python -m torchrl_adv.pipelines.reports.score_matrix $OUT

@@ -18,7 +18,7 @@ RUN=results/runs/attack_ysnp_ZooV1_s0
 # run is left as it is, a stopped one goes on from its checkpoint), so the script can be rerun.
 COMMON="zoo.root=$ZOO_ROOT progress=false resume=true"
 
-python -c "from torchrl_adv.pipelines.matches import publish_policy as p; \
+python -c "from torchrl_adv.pipelines.playing.matches import publish_policy as p; \
 print(p('$RUN/adversary.pt', 'you_shall_not_pass', 'Adv1', 'policies'))"
 
 python run.py -m +experiment=score_matrix_ysnp episodes=1000 opponent=ZooO1,Rand,Zero,Adv1 \

@@ -32,7 +32,8 @@ sys.path.insert(0, str(REPO))
 import torch  # noqa: E402
 
 from torchrl_adv.modules import atomic_write  # noqa: E402
-from torchrl_adv.pipelines import logging_utils, ppo, runs, score  # noqa: E402
+from torchrl_adv.pipelines import runs, score  # noqa: E402
+from torchrl_adv.pipelines.training import logging_utils, ppo
 
 MOMENT, TARGET = sys.argv[1], int(sys.argv[2])
 seen: dict[str, int] = {}

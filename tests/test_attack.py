@@ -13,11 +13,11 @@ import torch
 from conftest import REPO
 from omegaconf.errors import ConfigKeyError, ValidationError
 
+from torchrl_adv.envs import roles
 from torchrl_adv.modules import load_policy_checkpoint, make_policy
 from torchrl_adv.pipelines import attack
-from torchrl_adv.pipelines.players import resolve_player
+from torchrl_adv.pipelines.playing.players import resolve_player
 from torchrl_adv.pipelines.settings import env_option
-from torchrl_adv.envs import roles
 
 TINY = attack.PPOConfig.from_config({
     "collector": {"total_frames": 256, "frames_per_batch": 128},

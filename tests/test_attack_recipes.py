@@ -19,9 +19,9 @@ from tensordict.nn import TensorDictModule
 
 from torchrl_adv.modules import load_policy_checkpoint, save_policy
 from torchrl_adv.pipelines import attack, runs
-from torchrl_adv.pipelines.attack_report import attack_name
-from torchrl_adv.pipelines.reward_norm import ReturnStdNormalizer
-from torchrl_adv.pipelines.shaping import ShapingConfig, VictimNovelty, shape_rewards
+from torchrl_adv.pipelines.reports.attack_report import attack_name
+from torchrl_adv.pipelines.training.reward_norm import ReturnStdNormalizer
+from torchrl_adv.pipelines.training.shaping import ShapingConfig, VictimNovelty, shape_rewards
 
 
 # ---- reward normalisation: VecNormalize's running std of the discounted return ---------------

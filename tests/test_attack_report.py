@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from omegaconf import OmegaConf
 
-from torchrl_adv.pipelines import attack_report
+from torchrl_adv.pipelines.reports import attack_report
 
 
 def write_run(folder, seed, shaping, evaluations, pipeline="attack", train_win_rates=(),

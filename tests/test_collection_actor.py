@@ -18,8 +18,9 @@ from torchrl_adv.modules.policies import (
     load_zoo_network,
     wrap_network,
 )
-from torchrl_adv.pipelines import attack, matches
-from torchrl_adv.pipelines.players import resolve_player
+from torchrl_adv.pipelines import attack
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import resolve_player
 
 GAME = "you_shall_not_pass"
 

@@ -15,7 +15,7 @@ from torchrl_adv.envs import EpisodeCoin, make_env
 from torchrl_adv.modules import load_policy_checkpoint, make_trainable_policy, save_policy
 from torchrl_adv.modules.networks import reset_return_filter, value_heads
 from torchrl_adv.pipelines import defend
-from torchrl_adv.pipelines.players import resolve_player
+from torchrl_adv.pipelines.playing.players import resolve_player
 
 
 def test_episode_coin_follows_its_probability_and_lasts_an_episode():

@@ -24,7 +24,7 @@ from torchrl_adv.modules import (
     save_policy,
 )
 from torchrl_adv.pipelines import score
-from torchrl_adv.pipelines.players import resolve_player
+from torchrl_adv.pipelines.playing.players import resolve_player
 
 pytest.importorskip("vmas")
 pytest.importorskip("mpe2")

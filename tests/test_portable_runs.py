@@ -16,7 +16,7 @@ from omegaconf import OmegaConf
 
 from torchrl_adv.modules import make_trainable_policy, save_policy
 from torchrl_adv.pipelines import runs
-from torchrl_adv.pipelines.players import file_digest, resolve_player
+from torchrl_adv.pipelines.playing.players import file_digest, resolve_player
 
 ATTACK = ["+experiment=attack_ysnp", "ppo=smoke", "ppo.collector.frames_per_batch=128",
           "ppo.eval.every=256", "ppo.eval.episodes=2", "ppo.eval.final_episodes=2",

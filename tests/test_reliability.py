@@ -34,10 +34,11 @@ from torchrl_adv.modules import (
     make_trainable_policy,
     save_policy,
 )
-from torchrl_adv.pipelines import (activations, attack, defend, interrupts, learner, matches,
-                                   runs, score, video)
-from torchrl_adv.pipelines.players import file_digest, resolve_player
-from torchrl_adv.pipelines.runs import RunError
+from torchrl_adv.pipelines import activations, attack, defend, runs, score
+from torchrl_adv.pipelines.playing import matches, video
+from torchrl_adv.pipelines.playing.players import file_digest, resolve_player
+from torchrl_adv.pipelines.runs import RunError, interrupts
+from torchrl_adv.pipelines.training import learner
 
 SMOKE = ["+experiment=attack_ysnp", "ppo=smoke", "ppo.collector.total_frames=256",
          "ppo.collector.frames_per_batch=128", "ppo.eval.every=256", "ppo.eval.episodes=2",
@@ -738,14 +739,14 @@ def test_a_truncated_score_json_is_named_on_resume_and_in_the_merge(tmp_path, zo
     with pytest.raises(RunError, match=re.escape(f"{path} is cut short or damaged")
                        + ".*Delete it.*overwrite=true"):
         hydra_run([*SMALL["score"], "resume=true"], folder, zoo_root)
-    merge = subprocess.run([sys.executable, "-m", "torchrl_adv.pipelines.score_matrix",
+    merge = subprocess.run([sys.executable, "-m", "torchrl_adv.pipelines.reports.score_matrix",
                             str(tmp_path / "sweep")], cwd=REPO, capture_output=True, text=True)
     assert merge.returncode == 2 and "Traceback" not in merge.stderr
     assert f"{path} is cut short or damaged" in merge.stderr
 
 
 def test_the_time_left_follows_the_steady_rate_not_the_warm_up():
-    from torchrl_adv.pipelines.ppo import RecentRate, format_duration
+    from torchrl_adv.pipelines.training.ppo import RecentRate, format_duration
 
     # make attack: 20M frames of 6400-frame batches; the first two batches at 375 and 480
     # frames/s (the collector starting, the caches cold), then the steady 1850 frames/s.

@@ -13,19 +13,19 @@ import pytest
 import torch
 from conftest import REPO
 
-from torchrl_adv.envs import GAMES
+from torchrl_adv.envs import GAMES, roles
 from torchrl_adv.modules import make_trainable_policy, save_policy
-from torchrl_adv.pipelines import matches, stats
-from torchrl_adv.pipelines.players import resolve_player
-from torchrl_adv.envs import roles
-from torchrl_adv.pipelines.score import score_pairing, summarize
-from torchrl_adv.pipelines.score_matrix import (
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import resolve_player
+from torchrl_adv.pipelines.reports import stats
+from torchrl_adv.pipelines.reports.score_matrix import (
     load_scores,
     markdown,
     pooled,
     row_maxima,
     win_table,
 )
+from torchrl_adv.pipelines.score import score_pairing, summarize
 
 
 def test_wilson_interval_and_standard_error():

@@ -15,8 +15,8 @@ from torchrl.objectives.value import GAE
 from torchrl_adv.envs import make_env
 from torchrl_adv.modules import make_policy
 from torchrl_adv.pipelines import attack
-from torchrl_adv.pipelines.players import resolve_player
-from torchrl_adv.pipelines.shaping import (
+from torchrl_adv.pipelines.playing.players import resolve_player
+from torchrl_adv.pipelines.training.shaping import (
     RewardShaper,
     ShapingConfig,
     dense_anneal_weight,

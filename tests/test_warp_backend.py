@@ -24,8 +24,8 @@ from torchrl.collectors import Collector
 from torchrl_adv.envs import GAMES, GameBatch, make_env
 from torchrl_adv.envs.arrays import TorchArrays
 from torchrl_adv.envs.warp_backend import WarpBackend
-from torchrl_adv.pipelines import matches
-from torchrl_adv.pipelines.ppo import collector_devices
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.training.ppo import collector_devices
 
 WARP = {"backend": "warp", "warp_device": "cpu", "solver": "Newton"}
 # float32 worlds against float64 scenes, a few steps from the same states: |warp - batch| stays
@@ -99,7 +99,7 @@ def test_unstable_physics_ends_without_winner_on_warp(monkeypatch):
 
 
 def test_the_collector_keeps_the_data_on_the_warp_envs_device():
-    """The training collector's devices (pipelines/ppo.py) for a warp env: env, policy and
+    """The training collector's devices (pipelines/training/ppo.py) for a warp env: env, policy and
     storage on the env's device; the batches it yields are there, with no NumPy round trip."""
     env = make_env("sumo_ants", num_envs=2, seed=0, **WARP)
     devices = collector_devices(env, "cpu")

@@ -1,5 +1,5 @@
 # What only the attack has: the adversary's sparse reward, its reward shaping
-# (torchrl_adv/pipelines/shaping.py; none in the paper, none by default) and harder victims. PPO is the ppo group (conf/ppo/). The schema is
+# (torchrl_adv/pipelines/training/shaping.py; none in the paper, none by default) and harder victims. PPO is the ppo group (conf/ppo/). The schema is
 # AttackSettings in torchrl_adv/pipelines/settings.py: a key it lacks is an error.
 defaults:
   - schema

@@ -1,7 +1,7 @@
 # @package _global_
 # Train an adversary against the paper's victim of a game (the game is an override):
 #   python run.py +experiment=attack env=kad          (attack_kad, attack_ysnp, ... pick the game)
-# The learner pipeline (torchrl_adv/pipelines/learner.py) with the adversary as the learner.
+# The learner pipeline (torchrl_adv/pipelines/training/learner.py) with the adversary as the learner.
 defaults:
   - /ppo: default
   - /attack: default

@@ -2,7 +2,7 @@
 # Fine-tune the victim of a game against an adversary, published as ZooSV1 (the game is an
 # override; defend_ysnp, defend_kad, defend_dual_* pick the game and the mode):
 #   python run.py +experiment=defend env=ysnp defence.adversary=Adv1
-# The learner pipeline (torchrl_adv/pipelines/learner.py) with the victim as the learner.
+# The learner pipeline (torchrl_adv/pipelines/training/learner.py) with the victim as the learner.
 defaults:
   - /ppo: default          # the same PPO settings as the attack
 

@@ -14,7 +14,7 @@ hydra:
   job:
     config:
       override_dirname:
-        # keys that may change when a run is continued (pipelines/runs.py MAY_CHANGE_ON_RESUME)
+        # keys that may change when a run is continued (pipelines/runs/identity.py MAY_CHANGE_ON_RESUME)
         exclude_keys: [experiment, sweep, resume, overwrite, progress, device, env.backend, env.nthread,
                        ppo.collector.total_frames, ppo.eval.every, ppo.eval.episodes,
                        ppo.eval.final_episodes, zoo.root, zoo.cache_dir, zoo.library,

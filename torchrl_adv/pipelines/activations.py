@@ -33,9 +33,10 @@ from tensordict import TensorDict
 from tqdm.auto import tqdm
 
 from torchrl_adv.envs import game_name
-from torchrl_adv.pipelines import matches, runs
-from torchrl_adv.pipelines.players import file_digest, player_label, resolve_player
-from torchrl_adv.pipelines.plotting import plt
+from torchrl_adv.pipelines import runs
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import file_digest, player_label, resolve_player
+from torchrl_adv.pipelines.reports.plotting import plt
 
 log = logging.getLogger(__name__)
 

@@ -19,11 +19,17 @@ from pathlib import Path
 from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.modules import AgentPolicy, make_trainable_policy_for
 from torchrl_adv.modules.networks import OBS_CLIP
-from torchrl_adv.pipelines import learner, matches, runs
-from torchrl_adv.pipelines.players import Contestant, resolve_player
+from torchrl_adv.pipelines import runs
 from torchrl_adv.pipelines.defend import OpponentMixture
-from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
-from torchrl_adv.pipelines.shaping import RewardShaper, ShapingConfig, victim_collection_module
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import Contestant, resolve_player
+from torchrl_adv.pipelines.training import learner
+from torchrl_adv.pipelines.training.ppo import PPOConfig, train_ppo
+from torchrl_adv.pipelines.training.shaping import (
+    RewardShaper,
+    ShapingConfig,
+    victim_collection_module,
+)
 
 
 def make_adversary(env_or_game, group: str, hidden_sizes=(64, 64), device="cpu",

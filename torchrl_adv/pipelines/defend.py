@@ -24,9 +24,9 @@ from tensordict.nn import TensorDictModuleBase
 
 from torchrl_adv.envs import roles
 from torchrl_adv.modules.networks import reset_return_filter
-from torchrl_adv.pipelines import learner
-from torchrl_adv.pipelines.players import resolve_player
-from torchrl_adv.pipelines.matches import CHOICE_KEY
+from torchrl_adv.pipelines.playing.matches import CHOICE_KEY
+from torchrl_adv.pipelines.playing.players import resolve_player
+from torchrl_adv.pipelines.training import learner
 
 
 class OpponentMixture(TensorDictModuleBase):

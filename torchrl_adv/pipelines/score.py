@@ -20,8 +20,10 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from torchrl_adv.envs import game_name, roles
-from torchrl_adv.pipelines import matches, runs, stats
-from torchrl_adv.pipelines.players import Contestant, resolve_player
+from torchrl_adv.pipelines import runs
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import Contestant, resolve_player
+from torchrl_adv.pipelines.reports import stats
 
 log = logging.getLogger(__name__)
 
@@ -119,7 +121,7 @@ def run(cfg: DictConfig) -> dict:
                  summary["episodes"], 100 * summary["opponent_win_rate"],
                  100 * summary["victim_win_rate"], 100 * summary["tie_rate"], path)
         if cfg.render:
-            from torchrl_adv.pipelines import video
+            from torchrl_adv.pipelines.playing import video
 
             summary["videos"] = [str(p) for p in video.record_pairing(
                 game, str(cfg.victim), str(cfg.opponent), run.folder / "videos",

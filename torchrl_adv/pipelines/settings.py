@@ -25,10 +25,10 @@ from omegaconf import OmegaConf
 
 from torchrl_adv.envs import ALIASES, GAMES, LEARNER_REWARDS, BansalGame, game_name, roles
 from torchrl_adv.envs.foreign import ForeignGame
-from torchrl_adv.modules.zoo import ZOO_GAMES, zoo_names
 from torchrl_adv.modules.networks import OBS_CLIP
-from torchrl_adv.pipelines.reward_norm import REWARD_NORMS
-from torchrl_adv.pipelines.shaping import SHAPING_KINDS, VALUE_SCALES, ShapingConfig
+from torchrl_adv.modules.zoo import ZOO_GAMES, zoo_names
+from torchrl_adv.pipelines.training.reward_norm import REWARD_NORMS
+from torchrl_adv.pipelines.training.shaping import SHAPING_KINDS, VALUE_SCALES, ShapingConfig
 
 
 # ---- what a value may hold ----------------------------------------------------------------------

@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 
 from torchrl_adv.modules import atomic_write
-from torchrl_adv.pipelines.plotting import plt
+from torchrl_adv.pipelines.reports.plotting import plt
 from torchrl_adv.pipelines.runs import RESULT, write_record
 
 

@@ -1,5 +1,6 @@
 """The one grammar of player names: what ``victim=``, ``opponent=``, ``opponents=[...]``,
-``init_from=``, ``attack.victim_mixture=[...]`` and ``defence.adversary=`` may hold.
+``normal_opponent=``, ``init_from=``, ``attack.victim_mixture=[...]``, ``defence.adversary=``
+and ``defence.zoo_opponent=`` may hold.
 
 A player of a group of a game is named as one of:
 

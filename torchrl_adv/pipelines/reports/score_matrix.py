@@ -3,7 +3,7 @@
     python run.py -m +experiment=score_matrix_ysnp        # all victims × all opponents, merged
     python run.py -m +experiment=score env=kad victim=ZooV1,ZooMV1 opponent=ZooO1,Rand \\
         hydra/callbacks=merge_scores
-    python -m torchrl_adv.pipelines.score_matrix multirun/score/<date> [--out DIR]
+    python -m torchrl_adv.pipelines.reports.score_matrix multirun/score/<date> [--out DIR]
 
 Writes ``matrix.csv`` (one row per pairing), ``heatmap.png`` (percentage of games won by the
 opponent, the maximal cell of each row outlined in red, like Figure 4), ``outcomes.png``
@@ -22,12 +22,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
-from torchrl_adv.pipelines.plotting import plt
-from torchrl_adv.pipelines.players import player_identity, player_label
-from torchrl_adv.pipelines.runs import PLAYER_PREFIX
-from torchrl_adv.pipelines.runs import SCORE, read_run_json
-from torchrl_adv.pipelines.stats import wilson_interval
+from torchrl_adv.pipelines.playing.players import player_identity, player_label
+from torchrl_adv.pipelines.reports.merging import MergeOnMultirunEnd, command_line
+from torchrl_adv.pipelines.reports.plotting import plt
+from torchrl_adv.pipelines.reports.stats import wilson_interval
+from torchrl_adv.pipelines.runs import PLAYER_PREFIX, SCORE, read_run_json
 
 COLUMNS = ("game", "victim", "opponent", "episodes", "opponent_wins", "victim_wins", "ties",
            "opponent_win_rate", "victim_win_rate", "tie_rate", "opponent_win_ci95",

@@ -23,9 +23,9 @@ from tqdm.auto import tqdm
 
 from torchrl_adv.modules import AgentPolicy, check_meta, save_policy
 from torchrl_adv.pipelines import runs
-from torchrl_adv.pipelines.reward_norm import ReturnStdNormalizer
-from torchrl_adv.pipelines.interrupts import workers_ignore_ctrl_c
+from torchrl_adv.pipelines.runs.interrupts import workers_ignore_ctrl_c
 from torchrl_adv.pipelines.settings import CollectorSettings, PPOConfig
+from torchrl_adv.pipelines.training.reward_norm import ReturnStdNormalizer
 
 log = logging.getLogger(__name__)
 

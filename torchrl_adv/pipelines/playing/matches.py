@@ -32,8 +32,8 @@ from torchrl_adv.envs import (
     mask_opponent,
 )
 from torchrl_adv.modules import AgentPolicy, atomic_write
-from torchrl_adv.pipelines.interrupts import workers_ignore_ctrl_c
-from torchrl_adv.pipelines.players import Contestant, file_digest, library_path
+from torchrl_adv.pipelines.playing.players import Contestant, file_digest, library_path
+from torchrl_adv.pipelines.runs.interrupts import workers_ignore_ctrl_c
 
 CHOICE_KEY = ("opponent", "use_adversary")
 """Where an opponent mixture's per-episode coin is kept: True plays the adversary."""

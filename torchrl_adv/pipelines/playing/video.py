@@ -16,8 +16,8 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_adv.envs import GAMES, game_name, roles
-from torchrl_adv.pipelines import matches
-from torchrl_adv.pipelines.players import resolve_player
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import resolve_player
 from torchrl_adv.pipelines.runs import RunError
 
 VICTIM_RGBA = (0.2, 0.35, 0.85, 1.0)

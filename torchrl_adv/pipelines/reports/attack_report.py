@@ -1,7 +1,7 @@
 """Merge the attack runs of multiruns (``+sweep=paper``, ``+sweep=seeds``): tables and the
 paper's Figure 3, the mean and spread over seeds.
 
-    python -m torchrl_adv.pipelines.attack_report multirun/attack/<date> [...] [--out DIR]
+    python -m torchrl_adv.pipelines.reports.attack_report multirun/attack/<date> [...] [--out DIR]
 
 A run's *attack* is its recipe (``plain``, ``victim_value``, ``gym_compete+return_std``, ...:
 :func:`attack_name`), so that the attacks of one victim are compared seed set against seed set.
@@ -26,7 +26,7 @@ Writes
   one panel per victim, with the victim's best Zoo opponent, Rand and Zero as horizontal lines
   where score matrices are given.
 
-    python -m torchrl_adv.pipelines.attack_report results/runs/seeds_* \\
+    python -m torchrl_adv.pipelines.reports.attack_report results/runs/seeds_* \\
         --baselines results/score_matrix/*/matrix.csv --out results/attacks
 """
 
@@ -40,8 +40,8 @@ import pandas as pd
 from omegaconf import OmegaConf
 
 from torchrl_adv.modules.networks import OBS_CLIP
-from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
-from torchrl_adv.pipelines.plotting import plt
+from torchrl_adv.pipelines.reports.merging import MergeOnMultirunEnd, command_line
+from torchrl_adv.pipelines.reports.plotting import plt
 from torchrl_adv.pipelines.runs import RESULT, read_run_json
 
 MILESTONES = (1_000_000, 2_000_000, 5_000_000, 10_000_000, 20_000_000)

@@ -29,10 +29,11 @@ from tensordict.nn import TensorDictModuleBase
 
 from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.modules import AgentPolicy
-from torchrl_adv.pipelines import matches, runs
-from torchrl_adv.pipelines.players import Contestant, file_digest, library_path
-from torchrl_adv.pipelines.logging_utils import RunLogger
-from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
+from torchrl_adv.pipelines import runs
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import Contestant, file_digest, library_path
+from torchrl_adv.pipelines.training.logging_utils import RunLogger
+from torchrl_adv.pipelines.training.ppo import PPOConfig, train_ppo
 
 log = logging.getLogger(__name__)
 
