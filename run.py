@@ -9,13 +9,19 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 import sys
 
-import hydra
-from omegaconf import DictConfig
+if __name__ == "__main__":  # not in the collector workers, which import this file too
+    # A Ctrl-C or SIGTERM while the libraries below load (seconds) waits for the handlers that
+    # end the run in one line (interrupts.stop_on_signals unblocks it), not an import's traceback.
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
 
-import torchrl_adv.pipelines  # noqa: F401  (registers the config schema, quiets known noise)
-from torchrl_adv.pipelines import interrupts
+import hydra  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+
+import torchrl_adv.pipelines  # noqa: E402,F401  (registers the config schema, quiets known noise)
+from torchrl_adv.pipelines import interrupts  # noqa: E402
 
 PIPELINES = {
     "score": "torchrl_adv.pipelines.score",
@@ -47,7 +53,8 @@ def main(cfg: DictConfig):
 
     interrupts.stop_on_signals()
     try:
-        result = importlib.import_module(PIPELINES[cfg.pipeline]).run(cfg)
+        with interrupts.stoppable():
+            result = importlib.import_module(PIPELINES[cfg.pipeline]).run(cfg)
     except RunError as error:
         # Bad input or a refused run folder: the message says it all (HYDRA_FULL_ERROR=1 for
         # the traceback).
@@ -69,9 +76,6 @@ def main(cfg: DictConfig):
 
 if __name__ == "__main__":
     interrupts.stop_on_signals()
-    try:
-        main()
-    except interrupts.Interrupted:  # between the jobs of a multirun, or before the first
-        if os.environ.get("HYDRA_FULL_ERROR") == "1":
-            raise
+    main()
+    if interrupts.received() is not None:  # held after the last job (its callbacks, a merge)
         interrupts.end_interrupted(resume_command())

@@ -1,17 +1,23 @@
 """Ctrl-C and SIGTERM end a run in seconds, with one line saying how to go on.
 
-``run.py`` installs :func:`stop_on_signals`: the first SIGINT or SIGTERM is recorded and raised
-as :class:`Interrupted` (a ``KeyboardInterrupt``), so every ``finally`` block runs (the run
-folder's lock released, collector workers shut down, wandb closed). The record outlives the
-exception: a library that turns it into another error (TorchRL's collector does, while it
-starts its workers) or swallows it cannot make the run, or the next job of a multirun, go on.
-:func:`end_interrupted` then prints the command that resumes the run and exits with
-128 + the signal number (130, 143).
+``run.py`` installs :func:`stop_on_signals`: the first SIGINT or SIGTERM is recorded, and inside
+a pipeline (:func:`stoppable`) raised as :class:`Interrupted` (a ``KeyboardInterrupt``), so
+every ``finally`` block runs (the run folder's lock released, collector workers shut down,
+wandb closed). Outside one — Hydra composing a job's config, between the jobs of a multirun —
+it is held: Hydra's own code is not made to raise at a random line (one of its config readers
+then fails in its ``finally`` and prints that traceback instead), and the next pipeline to start
+stops at once. The record outlives the exception: a library that turns it into another error
+(TorchRL's collector does, while it starts its workers) or swallows it cannot make the run, or
+the next job of a multirun, go on. :func:`end_interrupted` then prints the command that resumes
+the run and exits with 128 + the signal number (130, 143).
 
-Collector worker processes are started with SIGINT blocked (:func:`workers_ignore_ctrl_c`): a
+Collector worker processes are started by :func:`start_workers`, with SIGINT blocked: a
 terminal's Ctrl-C reaches every process of its group, and a worker killed by it mid-protocol
-makes the collector raise or hang; they end when the run shuts them down instead. SIGTERM
-still ends them at once (a cluster sends it to every process of the job).
+makes the collector raise or hang; they end when the run shuts them down instead. A stop signal
+that comes while they start is held until all of them are up (a worker still starting when the
+run ends finds its queues gone and prints their traceback), then the collector is shut down and
+the run stops. SIGTERM still ends the workers at once (a cluster sends it to every process of
+the job).
 """
 
 from __future__ import annotations
@@ -21,14 +27,16 @@ import shlex
 import signal
 import sys
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from multiprocessing import resource_tracker
+from typing import TypeVar
 
 STOP_SIGNALS = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
 """The signals that stop a run, with the handler Python starts with (replaced only if it is
 still in place: a launcher's own handler, or SIGINT ignored by a shell's ``&``, is kept)."""
 
 _received: list[int] = []
+_raises: list[bool] = [False]  # the innermost block's rule: a stop signal raises, or is held
 
 
 class Interrupted(KeyboardInterrupt):
@@ -41,7 +49,8 @@ class Interrupted(KeyboardInterrupt):
 
 def _stop(signum, frame):
     _received.append(signum)
-    raise Interrupted(signum)
+    if _raises[-1]:
+        raise Interrupted(signum)
 
 
 def stop_on_signals() -> None:
@@ -50,12 +59,27 @@ def stop_on_signals() -> None:
     the job off the main thread (where Python cannot install one)."""
     if threading.current_thread() is not threading.main_thread():
         return
-    # Started now, before any worker: starting it unblocks SIGINT, so it must not first start
-    # inside workers_ignore_ctrl_c; once, here, no lock of its is taken again around workers.
-    resource_tracker.ensure_running()
     for signum, default in STOP_SIGNALS.items():
         if signal.getsignal(signum) is default:
             signal.signal(signum, _stop)
+    # Started now, before any worker: starting it unblocks SIGINT, so it must not first start
+    # inside start_workers; once, here, no lock of its is taken again around workers.
+    resource_tracker.ensure_running()
+    # run.py blocks the stop signals while its libraries load: one that came is delivered now.
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, set(STOP_SIGNALS))
+
+
+@contextlib.contextmanager
+def stoppable() -> Iterator[None]:
+    """A block where a stop signal raises :class:`Interrupted` (at its start, if one came
+    already); outside every such block, one is held (recorded only)."""
+    if _received:
+        raise Interrupted(_received[0])
+    _raises.append(True)
+    try:
+        yield
+    finally:
+        _raises.pop()
 
 
 def received() -> int | None:
@@ -63,18 +87,28 @@ def received() -> int | None:
     return _received[0] if _received else None
 
 
-@contextlib.contextmanager
-def workers_ignore_ctrl_c() -> Iterator[None]:
-    """Block SIGINT in this thread while the block starts worker processes: they inherit the
-    mask and never see a terminal's Ctrl-C. A SIGINT that comes meanwhile is delivered after
-    the block (or to another thread of this process: it is not lost). multiprocessing's
-    resource tracker must be running already (:func:`stop_on_signals` starts it): starting it
-    unblocks SIGINT."""
+Collector = TypeVar("Collector")
+
+
+def start_workers(make_collector: Callable[[], Collector]) -> Collector:
+    """``make_collector()``, a collector that starts worker processes, with SIGINT blocked in
+    this thread (the workers inherit the mask and never see a terminal's Ctrl-C; one that comes
+    meanwhile reaches another thread or waits: it is not lost) and any stop signal held until
+    the collector is made. If one came, the collector is shut down and :class:`Interrupted`
+    raised. multiprocessing's resource tracker must be running already
+    (:func:`stop_on_signals` starts it): starting it unblocks SIGINT."""
+    before = len(_received)
     old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    _raises.append(False)
     try:
-        yield
+        collector = make_collector()
     finally:
+        _raises.pop()
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    if len(_received) > before:
+        collector.shutdown()
+        raise Interrupted(_received[before])
+    return collector
 
 
 def resume_command(argv: Sequence[str], folder_key: str | None = None,

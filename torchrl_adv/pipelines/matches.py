@@ -46,7 +46,7 @@ from torchrl_adv.modules import (
 )
 from torchrl_adv.modules.zoo import check_group
 from torchrl_adv.pipelines.runs import file_digest
-from torchrl_adv.pipelines.interrupts import workers_ignore_ctrl_c
+from torchrl_adv.pipelines.interrupts import start_workers
 
 _MASKED = re.compile(r"^ZooM(V|O)?(\d+)$")
 CHOICE_KEY = ("opponent", "use_adversary")
@@ -280,11 +280,10 @@ def play_in_workers(game: str, players: dict[str, Contestant], episodes: int, *,
     running a copy of the players (TorchRL's ``MultiSyncCollector``): all cores play."""
     make = functools.partial(make_match_env, game_name(game), players, num_envs=num_envs,
                              seed=seed, **(env_kwargs or {}))
-    with workers_ignore_ctrl_c():
-        collector = MultiSyncCollector(
-            [make] * num_workers, joint_policy(players),
-            frames_per_batch=num_workers * num_envs * steps_per_batch, total_frames=-1,
-            exploration_type=_exploration(deterministic), cat_results="stack")
+    collector = start_workers(lambda: MultiSyncCollector(
+        [make] * num_workers, joint_policy(players),
+        frames_per_batch=num_workers * num_envs * steps_per_batch, total_frames=-1,
+        exploration_type=_exploration(deterministic), cat_results="stack"))
     collector.set_seed(seed)
     return _tally(collector, _Tally(episodes, num_workers * num_envs,
                                     GAMES[game_name(game)].groups, progress))

@@ -24,7 +24,7 @@ from tqdm.auto import tqdm
 from torchrl_adv.modules import AgentPolicy, check_meta, save_policy
 from torchrl_adv.pipelines import runs
 from torchrl_adv.pipelines.reward_norm import ReturnStdNormalizer
-from torchrl_adv.pipelines.interrupts import workers_ignore_ctrl_c
+from torchrl_adv.pipelines.interrupts import start_workers
 from torchrl_adv.pipelines.settings import CollectorSettings, PPOConfig
 
 log = logging.getLogger(__name__)
@@ -92,11 +92,9 @@ def _batches(env, policy, settings: CollectorSettings, *, frames: int, num_worke
     per_batch = settings.frames_per_batch
     remaining = max(settings.total_frames - frames, per_batch)
     if num_workers > 1:
-        with workers_ignore_ctrl_c():
-            collector = MultiSyncCollector([env] * num_workers, policy,
-                                           frames_per_batch=per_batch, total_frames=remaining,
-                                           policy_device="cpu", env_device="cpu",
-                                           storing_device=device, cat_results="stack")
+        collector = start_workers(lambda: MultiSyncCollector(
+            [env] * num_workers, policy, frames_per_batch=per_batch, total_frames=remaining,
+            policy_device="cpu", env_device="cpu", storing_device=device, cat_results="stack"))
     else:
         env = env if isinstance(env, EnvBase) else env()
         collector = Collector(env, policy, frames_per_batch=per_batch, total_frames=remaining,
