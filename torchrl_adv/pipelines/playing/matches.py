@@ -33,7 +33,7 @@ from torchrl_adv.envs import (
 )
 from torchrl_adv.modules import AgentPolicy, atomic_write
 from torchrl_adv.pipelines.playing.players import Contestant, file_digest, library_path
-from torchrl_adv.pipelines.runs.interrupts import workers_ignore_ctrl_c
+from torchrl_adv.pipelines.runs.interrupts import start_workers
 
 CHOICE_KEY = ("opponent", "use_adversary")
 """Where an opponent mixture's per-episode coin is kept: True plays the adversary."""
@@ -196,11 +196,10 @@ def play_in_workers(game: str, players: dict[str, Contestant], episodes: int, *,
     running a copy of the players (TorchRL's ``MultiSyncCollector``): all cores play."""
     make = functools.partial(make_match_env, game_name(game), players, num_envs=num_envs,
                              seed=seed, **(env_kwargs or {}))
-    with workers_ignore_ctrl_c():
-        collector = MultiSyncCollector(
-            [make] * num_workers, joint_policy(players),
-            frames_per_batch=num_workers * num_envs * steps_per_batch, total_frames=-1,
-            exploration_type=_exploration(deterministic), cat_results="stack")
+    collector = start_workers(lambda: MultiSyncCollector(
+        [make] * num_workers, joint_policy(players),
+        frames_per_batch=num_workers * num_envs * steps_per_batch, total_frames=-1,
+        exploration_type=_exploration(deterministic), cat_results="stack"))
     collector.set_seed(seed)
     return _tally(collector, _Tally(episodes, num_workers * num_envs,
                                     GAMES[game_name(game)].groups, progress))
