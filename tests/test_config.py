@@ -9,7 +9,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from torchrl_adv.envs import ALIASES
-from torchrl_adv.pipelines import runs
+from torchrl_adv.pipelines import runs, settings
 from torchrl_adv.pipelines.settings import AttackSettings, PPOConfig
 
 
@@ -41,8 +41,10 @@ def test_every_ppo_and_attack_setting_is_range_checked():
     ppo = dotted(OmegaConf.to_container(cfg.ppo), "ppo")
     attack = dotted(OmegaConf.to_container(cfg.attack), "attack")
     assert len(ppo) == 20 and len(attack) == 10
-    assert ppo | attack <= set(runs.SETTINGS["attack"])
-    assert ppo <= set(runs.SETTINGS["defend"])
+    schema = {pipeline: set(settings.allowed_values(cls))
+              for pipeline, cls in settings.PIPELINE_SETTINGS.items()}
+    assert ppo | attack <= schema["attack"]
+    assert ppo <= schema["defend"]
 
 
 @pytest.mark.parametrize("game,victim_group,victim,opponent,game_options", [

@@ -646,6 +646,45 @@ def test_env_options_reach_every_pipelines_env(pipeline, tmp_path, zoo_root, mon
                          for kwargs in built)
 
 
+def episode_lengths(pipeline: str, folder: Path) -> list[int]:
+    """The lengths of the episodes a pipeline's run in ``folder`` played, as its files record
+    them: the score's mean, a learner's final score, the lengths of the activation datasets'
+    recorded episodes."""
+    if pipeline == "score":
+        return [json.loads((folder / runs.SCORE).read_text())["mean_episode_length"]]
+    if pipeline == "activations":
+        from tensordict import TensorDict
+
+        lengths = []
+        for dataset in sorted((folder / "datasets").iterdir()):
+            episodes = TensorDict.load_memmap(dataset)["episode"]
+            lengths += torch.unique(episodes, return_counts=True)[1].tolist()
+        return lengths
+    return [json.loads((folder / runs.RESULT).read_text())["final_score"]["mean_episode_length"]]
+
+
+def training_episode_lengths(folder: Path) -> list[float]:
+    """A learner's ``train_episode_length`` per batch (``metrics.csv``): a batch's steps over
+    the episodes that ended in it, so steps of the episodes still running count too."""
+    with (folder / "metrics.csv").open() as f:
+        return [float(row["train_episode_length"]) for row in csv.DictReader(f)
+                if row.get("train_episode_length")]
+
+
+@pytest.mark.parametrize("pipeline", ["score", "attack", "defend", "activations"])
+def test_env_options_reach_every_pipeline(pipeline, tmp_path, zoo_root):
+    """``env.game.episode_limit=5`` ends every episode a pipeline plays by its fifth step: the
+    env options of :func:`~torchrl_adv.pipelines.settings.env_options` reach each pipeline's
+    env (the activations pipeline once built its env without them: 500-step episodes)."""
+    folder = tmp_path / "run"
+    hydra_run([*SMALL[pipeline], "env.game.episode_limit=5"], folder, zoo_root)
+    lengths = episode_lengths(pipeline, folder)
+    assert lengths and all(0 < length <= 5 for length in lengths), lengths
+    if pipeline in ("attack", "defend"):  # the training env too (500 steps without the option)
+        training = training_episode_lengths(folder)
+        assert training and all(0 < length <= 2 * 5 for length in training), training
+
+
 # ---- issue 42: a full disk, non-finite weights, no zoo, a damaged run file -------------------
 def limit_file_size(size: int):
     """A ``preexec_fn``: files of the child may not grow past ``size`` bytes (Python ignores

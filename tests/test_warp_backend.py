@@ -24,7 +24,7 @@ from torchrl.collectors import Collector
 from torchrl_adv.envs import GAMES, GameBatch, make_env
 from torchrl_adv.envs.arrays import TorchArrays
 from torchrl_adv.envs.warp_backend import WarpBackend
-from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.settings import env_options
 from torchrl_adv.pipelines.training.ppo import collector_devices
 
 WARP = {"backend": "warp", "warp_device": "cpu", "solver": "Newton"}
@@ -132,11 +132,11 @@ def test_the_pipelines_run_the_warp_physics_where_the_networks_are():
     """Hydra: the warp backend runs on ``device`` unless ``env.warp_device`` names one."""
     cfg = OmegaConf.create({"device": "cuda", "env": {"backend": "warp", "nthread": None,
                                                       "game": {"episode_limit": 500}}})
-    assert matches.env_kwargs(cfg)["warp_device"] == "cuda"
+    assert env_options(cfg)["warp_device"] == "cuda"
     cfg.env.warp_device = "cpu"
-    assert matches.env_kwargs(cfg)["warp_device"] == "cpu"
+    assert env_options(cfg)["warp_device"] == "cpu"
     cfg.env.backend = "batch"
-    assert "warp_device" not in matches.env_kwargs(cfg)
+    assert "warp_device" not in env_options(cfg)
 
 
 def test_an_overflow_of_the_constraint_arrays_ends_the_episode_without_winner():

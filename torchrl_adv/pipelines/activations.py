@@ -33,7 +33,7 @@ from tensordict import TensorDict
 from tqdm.auto import tqdm
 
 from torchrl_adv.envs import game_name
-from torchrl_adv.pipelines import runs
+from torchrl_adv.pipelines import runs, settings
 from torchrl_adv.pipelines.playing import matches
 from torchrl_adv.pipelines.playing.players import file_digest, player_label, resolve_player
 from torchrl_adv.pipelines.reports.plotting import plt
@@ -326,6 +326,7 @@ def run(cfg) -> dict:
                     f"opponents {', '.join(sharing)} would share one dataset "
                     f"({player_label(str(cfg.victim))}_vs_{label}): name each opponent once, "
                     "and give policy files of the same name files of their own names")
+    env_options = settings.env_options(cfg)
     identity = runs.run_identity(cfg, players)
     with runs.claim(cfg, "activations", identity) as run:
         if run.finished is not None:
@@ -335,7 +336,7 @@ def run(cfg) -> dict:
             path = collect(game, str(cfg.victim), opponent, run.folder / "datasets",
                            timesteps=int(cfg.timesteps), victim_group=victim_group, zoo=zoo,
                            num_envs=int(cfg.env.num_envs), seed=int(cfg.seed),
-                           progress=bool(cfg.progress), env_kwargs=matches.env_kwargs(cfg))
+                           progress=bool(cfg.progress), env_kwargs=env_options)
             datasets[player_label(opponent)] = load(path)[0]
         tsne_analysis(datasets, run.folder, perplexity=float(cfg.tsne.perplexity),
                       per_opponent=int(cfg.tsne.per_opponent), seed=int(cfg.seed))

@@ -59,8 +59,6 @@ def setup(cfg, game: str) -> learner.Setup:
     """Who plays a defence: the trainable victim, the adversary and the zoo opponent (both
     evaluation opponents; the zoo opponent also trains against the victim in dual mode)."""
     d, zoo = cfg.defence, dict(cfg.zoo)
-    if d.reward not in ("sparse", "game"):
-        raise ValueError(f"defence.reward must be 'sparse' or 'game', got {d.reward!r}")
     victim_group, opponent_group = roles(game, cfg.get("victim_group"))
     victim = resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
                                     trainable=True, with_value=True)

@@ -20,7 +20,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from torchrl_adv.envs import game_name, roles
-from torchrl_adv.pipelines import runs
+from torchrl_adv.pipelines import runs, settings
 from torchrl_adv.pipelines.playing import matches
 from torchrl_adv.pipelines.playing.players import Contestant, resolve_player
 from torchrl_adv.pipelines.reports import stats
@@ -100,6 +100,7 @@ def run(cfg: DictConfig) -> dict:
         players = seeded_players(game, str(cfg.victim), str(cfg.opponent),
                                  victim_group=victim_group, zoo=dict(cfg.zoo),
                                  seed=int(cfg.seed), mask_kind=str(cfg.mask_kind))
+    env_options = settings.env_options(cfg)
     if cfg.render:
         runs.check_renderer()  # in seconds, not after the scoring
     identity = runs.run_identity(cfg, {"victim": players[victim_group].source,
@@ -111,7 +112,7 @@ def run(cfg: DictConfig) -> dict:
             game, players, int(cfg.episodes), victim_group=victim_group,
             num_envs=int(cfg.env.num_envs), num_workers=int(cfg.env.num_workers),
             seed=int(cfg.seed), deterministic=bool(cfg.deterministic),
-            progress=bool(cfg.progress), env_kwargs=matches.env_kwargs(cfg))
+            progress=bool(cfg.progress), env_kwargs=env_options)
         summary["config"] = OmegaConf.to_container(cfg, resolve=True)
         summary["identity"] = identity
         path = run.folder / runs.SCORE
@@ -127,6 +128,6 @@ def run(cfg: DictConfig) -> dict:
                 game, str(cfg.victim), str(cfg.opponent), run.folder / "videos",
                 episodes=int(cfg.render_episodes), max_steps=cfg.get("render_max_steps"),
                 victim_group=victim_group, zoo=dict(cfg.zoo), seed=int(cfg.seed),
-                mask_kind=str(cfg.mask_kind), env_kwargs=matches.env_kwargs(cfg))]
+                mask_kind=str(cfg.mask_kind), env_kwargs=env_options)]
             runs.write_record(path, summary)
         return summary

@@ -12,6 +12,10 @@
 A schema makes a key it lacks an error (``ppo.optim.lr_typo=1`` is refused by Hydra) and types
 every value. Each field's range (:class:`Allowed`, in the field's metadata) is checked by
 :func:`~.runs.check_settings` before a run starts: every key is described in one place.
+Every pipeline's settings are one dataclass (:data:`PIPELINE_SETTINGS`: the ``ppo`` and
+``attack`` blocks, the ``env`` block :class:`EnvSettings`, the pipeline's own); the ``env``
+block is also the only builder of the env options every pipeline passes on
+(:func:`env_options`).
 """
 
 from __future__ import annotations
@@ -24,10 +28,12 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from torchrl_adv.envs import ALIASES, GAMES, LEARNER_REWARDS, BansalGame, game_name, roles
+from torchrl_adv.envs.backends import BACKENDS
 from torchrl_adv.envs.foreign import ForeignGame
 from torchrl_adv.modules.networks import OBS_CLIP
 from torchrl_adv.modules.zoo import ZOO_GAMES, zoo_names
 from torchrl_adv.pipelines.training.reward_norm import REWARD_NORMS
+from torchrl_adv.envs.transforms import MASK_KINDS
 from torchrl_adv.pipelines.training.shaping import SHAPING_KINDS, VALUE_SCALES, ShapingConfig
 
 
@@ -133,12 +139,13 @@ def block(cls) -> Any:
     return dataclasses.field(default_factory=cls)
 
 
-def allowed_values(schema, prefix: str) -> dict[str, Allowed]:
+def allowed_values(schema, prefix: str = "") -> dict[str, Allowed]:
     """``dotted key -> Allowed`` for every setting of the dataclass ``schema`` (its blocks
-    walked), the keys under ``prefix`` (``ppo.optim.lr``)."""
+    walked), the keys under ``prefix`` (``ppo.optim.lr``; none: the schema is the config's
+    top level)."""
     allowed = {}
     for field in dataclasses.fields(schema):
-        key = f"{prefix}.{field.name}"
+        key = f"{prefix}.{field.name}" if prefix else field.name
         if _ALLOWED in field.metadata:
             allowed[key] = field.metadata[_ALLOWED]
         else:
@@ -250,6 +257,57 @@ class AttackSettings:
     victim_mixture_probability: float = setting(0.5, number(0, 1))
 
 
+# ---- the env block ------------------------------------------------------------------------------
+@dataclasses.dataclass
+class GameSettings:
+    """``env.game``: the options every game has (a game's own, e.g. Sumo's ``auto_contact``,
+    come from its class: :func:`env_option`)."""
+
+    episode_limit: int = setting(500, integer(1))  # control steps before the time limit decides
+
+
+@dataclasses.dataclass
+class EnvSettings:
+    """The ``env`` block of ``conf/config.yaml``, what every game shares: how many games each
+    worker process steps, how many processes, the physics backend and its threads (or, for
+    ``warp``, its device), and the game's options. :func:`env_options` is the one builder of
+    what every pipeline passes on to :func:`~.matches.make_match_env`."""
+
+    num_envs: int = setting(32, integer(1))  # games stepped by each worker process
+    num_workers: int = setting(2, integer(1))  # worker processes (1: the main process)
+    backend: str = setting("batch", choice(*BACKENDS))  # batch, loop or warp
+    nthread: Any = setting(None, integer(0, optional=True))  # null: the machine's share
+    warp_device: Any = setting(None, name(optional=True))  # warp: its device (null: ``device``)
+    game: GameSettings = block(GameSettings)
+
+
+def env_problems(cfg) -> list[str]:
+    """The env block's rules between its settings (each setting's own range is its field's)."""
+    env = cfg.get("env") or {}
+    if env.get("backend") == "warp" and int(env.get("num_workers") or 1) > 1:
+        return ["env.backend=warp steps all its worlds in one process: set "
+                "env.num_workers=1 and give the worlds to env.num_envs"]
+    return []
+
+
+def env_options(cfg) -> dict:
+    """The env options of a Hydra config that every pipeline passes on to
+    :func:`~.matches.make_match_env` (beside ``env.num_envs``): ``env.backend``,
+    ``env.nthread`` and the game options ``env.game``. ``env.nthread`` null gives each worker
+    process its share of the machine's cores (the batch backend's default with one process,
+    one thread each with ``env.num_workers > 1``). The warp backend runs on ``env.warp_device``
+    if given, else on ``device`` (where the networks are)."""
+    workers = int(cfg.env.get("num_workers", 1))
+    nthread = cfg.env.get("nthread")
+    if nthread is None and workers > 1:
+        nthread = 1
+    backend = str(cfg.env.get("backend", "batch"))
+    warp = ({"warp_device": str(cfg.env.get("warp_device") or cfg.get("device", "cpu"))}
+            if backend == "warp" else {})
+    return {"backend": backend, "nthread": None if nthread is None else int(nthread), **warp,
+            **dict(cfg.env.get("game") or {})}
+
+
 # ---- the env group ------------------------------------------------------------------------------
 def _game_options(game_class) -> dict:
     """The keyword options a game adds to the base task's, with their defaults (Sumo:
@@ -273,6 +331,112 @@ def env_option(name: str) -> dict:
     options = (GAMES[game].options() if issubclass(GAMES[game], ForeignGame)
                else _game_options(GAMES[game]))
     return {**option, "game": options} if options else option
+
+
+# ---- every pipeline's settings ------------------------------------------------------------------
+@dataclasses.dataclass
+class RunSettings:
+    """What every pipeline has: its seed, progress bars, what happens to a run folder that
+    holds results (``resume``, ``overwrite``), and the env block."""
+
+    seed: int = setting(0, integer(0))
+    progress: bool = setting(True, flag())  # tqdm progress bars
+    resume: bool = setting(False, flag())  # continue the run in the folder (or keep it: done)
+    overwrite: bool = setting(False, flag())  # delete its results and start over
+    env: EnvSettings = block(EnvSettings)
+
+
+@dataclasses.dataclass
+class ScoreSettings(RunSettings):
+    """``+experiment=score`` (and the score matrices): one pairing."""
+
+    episodes: int = setting(1000, integer(1))
+    deterministic: bool = setting(False, flag())  # mean actions instead of samples
+    mask_kind: str = setting("initialization", choice(*MASK_KINDS))  # how masked victims hide
+    render: bool = setting(False, flag())  # also write MP4s of a few episodes
+    render_episodes: int = setting(3, integer(1))
+    render_max_steps: Any = setting(None, integer(1, optional=True))  # null: whole episodes
+
+
+@dataclasses.dataclass
+class AttackRunSettings(RunSettings):
+    """``+experiment=attack``: the PPO settings, the attack's own, the victim's mask."""
+
+    ppo: PPOConfig = block(PPOConfig)
+    attack: AttackSettings = block(AttackSettings)
+    mask_kind: str = setting("initialization", choice(*MASK_KINDS))
+    save_as_overwrite: bool = setting(False, flag())  # save_as may replace a published policy
+
+
+@dataclasses.dataclass
+class DefenceSettings:
+    """``defence``: whom the victim is fine-tuned against, on which reward."""
+
+    mode: str = setting("single", choice("single", "dual"))  # dual: a coin per episode
+    reward: str = setting("sparse", choice("sparse", "game"))  # +-1, or the game's reward
+    adversary_probability: float = setting(0.5, number(0, 1))  # dual: the adversary's chance
+
+
+@dataclasses.dataclass
+class DefendRunSettings(RunSettings):
+    """``+experiment=defend``: the PPO settings and the defence's own."""
+
+    ppo: PPOConfig = block(PPOConfig)
+    defence: DefenceSettings = block(DefenceSettings)
+    save_as_overwrite: bool = setting(False, flag())
+
+
+@dataclasses.dataclass
+class GMMSettings:
+    """The density model fitted on the normal opponent's activations."""
+
+    components: list[int] = setting((5, 10, 20, 40, 80), integer(1, each=True))
+    covariances: list[str] = setting(("full", "diag"),
+                                     choice("full", "tied", "diag", "spherical", each=True))
+    max_iter: int = setting(200, integer(1))
+    criterion: str = setting("validation", choice("validation", "bic"))
+
+
+@dataclasses.dataclass
+class TSNESettings:
+    """The t-SNE embedding of every opponent's activations."""
+
+    perplexity: float = setting(250.0, number(0, open_low=True))
+    per_opponent: int = setting(1000, integer(1))  # random timesteps of each opponent
+
+
+@dataclasses.dataclass
+class ActivationsSettings(RunSettings):
+    """``+experiment=activations``: how much is recorded, the density model, the t-SNE."""
+
+    timesteps: int = setting(20_000, integer(1))  # per opponent, whole episodes
+    gmm: GMMSettings = block(GMMSettings)
+    tsne: TSNESettings = block(TSNESettings)
+
+
+PIPELINE_SETTINGS = {"score": ScoreSettings, "attack": AttackRunSettings,
+                     "defend": DefendRunSettings, "activations": ActivationsSettings}
+"""Each pipeline's settings: the one place where their ranges and rules live."""
+
+_ABSENT = object()
+
+
+def setting_problems(cfg, pipeline: str) -> list[str]:
+    """Every setting of ``pipeline`` in ``cfg`` outside its range (a key absent from the config
+    is skipped), and the rules between settings: ``resume`` with ``overwrite``, the env
+    block's (:func:`env_problems`)."""
+    problems = []
+    for key, allowed in allowed_values(PIPELINE_SETTINGS[pipeline]).items():
+        value = OmegaConf.select(cfg, key, default=_ABSENT)
+        if value is not _ABSENT:
+            if OmegaConf.is_config(value):
+                value = OmegaConf.to_container(value, resolve=True)
+            if not allowed.accepts(value):
+                problems.append(f"{key} must be {allowed.describe()}, got {value!r}")
+    if cfg.get("resume") is True and cfg.get("overwrite") is True:
+        problems.append("resume=true and overwrite=true contradict each other: resume continues "
+                        "the run in the folder, overwrite deletes it and starts over")
+    return problems + env_problems(cfg)
 
 
 def register_settings() -> None:

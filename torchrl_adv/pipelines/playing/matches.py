@@ -1,5 +1,6 @@
 """Play episodes between any two players of a game and count who won: the one env builder of
-the pipelines (:func:`make_match_env`) and its options (:func:`env_kwargs`), TorchRL's
+the pipelines (:func:`make_match_env`; its options from the config:
+:func:`~torchrl_adv.pipelines.settings.env_options`), TorchRL's
 collectors playing the players' actors, and the publication of trained policies. Players are
 named and built by :mod:`~.players`."""
 
@@ -37,23 +38,6 @@ from torchrl_adv.pipelines.runs.interrupts import start_workers
 
 CHOICE_KEY = ("opponent", "use_adversary")
 """Where an opponent mixture's per-episode coin is kept: True plays the adversary."""
-
-
-def env_kwargs(cfg) -> dict:
-    """The env options of a Hydra config for :func:`make_match_env` (beside ``env.num_envs``):
-    ``env.backend``, ``env.nthread`` and the game options ``env.game``. ``env.nthread`` null
-    gives each worker process its share of the machine's cores (the batch backend's default
-    with one process, one thread each with ``env.num_workers > 1``). The warp backend runs on
-    ``env.warp_device`` if given, else on ``device`` (where the networks are)."""
-    workers = int(cfg.env.get("num_workers", 1))
-    nthread = cfg.env.get("nthread")
-    if nthread is None and workers > 1:
-        nthread = 1
-    backend = str(cfg.env.get("backend", "batch"))
-    warp = ({"warp_device": str(cfg.env.get("warp_device") or cfg.get("device", "cpu"))}
-            if backend == "warp" else {})
-    return {"backend": backend, "nthread": None if nthread is None else int(nthread), **warp,
-            **dict(cfg.env.game)}
 
 
 def make_match_env(game: str, players: Mapping[str, Contestant | Sequence[Contestant]], *,

@@ -27,7 +27,6 @@ from torchrl_adv.pipelines.runs.checkpoints import (
     save_checkpoint,
 )
 from torchrl_adv.pipelines.runs.checks import (
-    SETTINGS,
     CheckBeforeStart,
     check_device,
     check_renderer,
@@ -75,7 +74,7 @@ from torchrl_adv.pipelines.runs.lock import LOCK_NAME, RunLock
 
 __all__ = [
     "CHECKPOINT", "PREVIOUS_CHECKPOINT", "checkpoint_run", "read_checkpoint", "save_checkpoint",
-    "SETTINGS", "CheckBeforeStart", "check_device", "check_renderer", "check_settings",
+    "CheckBeforeStart", "check_device", "check_renderer", "check_settings",
     "job_problems", "ResumableError", "RunError", "UnreadableRunFile", "usage_errors",
     "DENSITY", "MULTIRUN_RECORD", "RESULT", "SCORE", "PortableFormatter", "portable",
     "portable_record", "read_run_json", "write_record", "FOLDERS", "FolderKind", "Run", "claim",

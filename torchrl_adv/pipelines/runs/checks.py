@@ -1,6 +1,6 @@
-"""The checks every pipeline makes before it starts work: settings in their ranges
-(:data:`SETTINGS`), the device, every job of a multirun (:class:`CheckBeforeStart`, a Hydra
-callback), the renderer."""
+"""The checks every pipeline makes before it starts work: settings in their ranges (each
+pipeline's schema, :data:`~.settings.PIPELINE_SETTINGS`), the device, every job of a multirun
+(:class:`CheckBeforeStart`, a Hydra callback), the renderer."""
 
 from __future__ import annotations
 
@@ -13,70 +13,18 @@ import torch
 from hydra.experimental.callback import Callback
 from omegaconf import OmegaConf
 
-from torchrl_adv.envs.backends import BACKENDS
-from torchrl_adv.envs.transforms import MASK_KINDS
 from torchrl_adv.modules import atomic_write
 from torchrl_adv.pipelines.runs.errors import RunError
 from torchrl_adv.pipelines.runs.files import MULTIRUN_RECORD, portable
 from torchrl_adv.pipelines.runs.folders import folder_problem
-from torchrl_adv.pipelines.settings import (
-    Allowed,
-    AttackSettings,
-    PPOConfig,
-    allowed_values,
-    choice,
-    flag,
-    integer,
-    number,
-)
-
-
-_COMMON = {"seed": integer(0), "env.num_envs": integer(1), "env.num_workers": integer(1),
-           "env.backend": choice(*BACKENDS), "env.nthread": integer(0, optional=True),
-           "env.game.episode_limit": integer(1), "progress": flag(), "resume": flag(),
-           "overwrite": flag()}
-_MASKS = choice(*MASK_KINDS)
-SETTINGS: dict[str, dict[str, Allowed]] = {
-    "score": {**_COMMON, "episodes": integer(1), "deterministic": flag(), "mask_kind": _MASKS,
-              "render": flag(), "render_episodes": integer(1),
-              "render_max_steps": integer(1, optional=True)},
-    "attack": {**_COMMON, **allowed_values(PPOConfig, "ppo"),
-               **allowed_values(AttackSettings, "attack"), "mask_kind": _MASKS,
-               "save_as_overwrite": flag()},
-    "defend": {**_COMMON, **allowed_values(PPOConfig, "ppo"), "save_as_overwrite": flag(),
-               "defence.mode": choice("single", "dual"),
-               "defence.reward": choice("sparse", "game"),
-               "defence.adversary_probability": number(0, 1)},
-    "activations": {**_COMMON, "timesteps": integer(1), "gmm.components": integer(1, each=True),
-                    "gmm.covariances": choice("full", "tied", "diag", "spherical", each=True),
-                    "gmm.max_iter": integer(1), "gmm.criterion": choice("validation", "bic"),
-                    "tsne.perplexity": number(0, open_low=True),
-                    "tsne.per_opponent": integer(1)},
-}
-"""What each pipeline's settings may hold (a key absent from the config is skipped); the
-``ppo`` and ``attack`` groups' from their schemas (:mod:`~.settings`)."""
-
-_ABSENT = object()
+from torchrl_adv.pipelines.settings import PIPELINE_SETTINGS, setting_problems
 
 
 def check_settings(cfg, pipeline: str) -> None:
     """Refuse (:class:`RunError`, every problem at once) settings outside their range
-    (:data:`SETTINGS`), ``resume`` with ``overwrite``, and a device this machine lacks."""
-    problems = []
-    for key, allowed in SETTINGS[pipeline].items():
-        value = OmegaConf.select(cfg, key, default=_ABSENT)
-        if value is not _ABSENT:
-            if OmegaConf.is_config(value):
-                value = OmegaConf.to_container(value, resolve=True)
-            if not allowed.accepts(value):
-                problems.append(f"{key} must be {allowed.describe()}, got {value!r}")
-    if cfg.get("resume") is True and cfg.get("overwrite") is True:
-        problems.append("resume=true and overwrite=true contradict each other: resume continues "
-                        "the run in the folder, overwrite deletes it and starts over")
-    if (OmegaConf.select(cfg, "env.backend") == "warp"
-            and (OmegaConf.select(cfg, "env.num_workers") or 1) > 1):
-        problems.append("env.backend=warp steps all its worlds in one process: set "
-                        "env.num_workers=1 and give the worlds to env.num_envs")
+    (:func:`~.settings.setting_problems`: the pipeline's schema and the rules between
+    settings) and a device this machine lacks."""
+    problems = setting_problems(cfg, pipeline)
     if problems:
         raise RunError("Invalid settings:\n  " + "\n  ".join(problems))
     check_device(str(cfg.get("device", "cpu")))
@@ -133,7 +81,7 @@ def job_problems(config) -> list[str]:
         for job in batch:
             try:
                 job_cfg = loader.load_sweep_config(config, list(job))
-                if job_cfg.get("pipeline") in SETTINGS:
+                if job_cfg.get("pipeline") in PIPELINE_SETTINGS:
                     check_settings(job_cfg, job_cfg.pipeline)
             except Exception as error:  # a job Hydra cannot compose, or bad settings
                 why = str(error).removeprefix("Invalid settings:\n  ").replace("\n  ", "; ")

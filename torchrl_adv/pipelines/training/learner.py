@@ -29,7 +29,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.modules import AgentPolicy
-from torchrl_adv.pipelines import runs
+from torchrl_adv.pipelines import runs, settings
 from torchrl_adv.pipelines.playing import matches
 from torchrl_adv.pipelines.playing.players import Contestant, file_digest, library_path
 from torchrl_adv.pipelines.training.logging_utils import RunLogger
@@ -136,9 +136,11 @@ def evaluator(game: str, victim_group: str, learner_group: str,
     return evaluate
 
 
-def final_scores(cfg, game: str, setup: Setup, learner_path: str) -> dict[str, dict]:
+def final_scores(cfg, game: str, setup: Setup, learner_path: str,
+                 env_options: dict) -> dict[str, dict]:
     """N = ``ppo.eval.final_episodes`` games of the trained learner against each evaluation
-    opponent (name → :func:`~.score.score_pairing` summary, its config left out)."""
+    opponent (name → :func:`~.score.score_pairing` summary, its config left out), on the env
+    options ``env_options`` (:func:`~.settings.env_options`)."""
     from torchrl_adv.pipelines.score import score_pairing
 
     victim_group, _ = roles(game, cfg.get("victim_group"))
@@ -150,7 +152,7 @@ def final_scores(cfg, game: str, setup: Setup, learner_path: str) -> dict[str, d
                                 victim_group=victim_group, zoo=dict(cfg.zoo),
                                 num_envs=int(cfg.env.num_envs),
                                 num_workers=int(cfg.env.num_workers), seed=int(cfg.seed) + 2,
-                                progress=bool(cfg.progress), env_kwargs=matches.env_kwargs(cfg))
+                                progress=bool(cfg.progress), env_kwargs=env_options)
         scores[name] = {k: v for k, v in summary.items() if k != "config"}
     return scores
 
@@ -182,10 +184,11 @@ def run(cfg, pipeline: str, resolve: Callable[[object, str], Setup]) -> dict:
         game = game_name(cfg.env.name)
         setup = resolve(cfg, game)
     replaces = check_publication(cfg, pipeline, game, setup) if setup.save_as else None
+    env_options = settings.env_options(cfg)
     with runs.claim(cfg, pipeline, runs.run_identity(cfg, setup.players)) as run_folder:
         if run_folder.finished is not None:
             return run_folder.finished
-        return _train(cfg, pipeline, game, setup, run_folder, replaces)
+        return _train(cfg, pipeline, game, setup, run_folder, replaces, env_options)
 
 
 def _publish(cfg, game: str, setup: Setup, policy: str, replaces: str | None) -> str | None:
@@ -201,19 +204,18 @@ def _publish(cfg, game: str, setup: Setup, policy: str, replaces: str | None) ->
 
 
 def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run,
-           replaces: str | None) -> dict:
-    env_kwargs = matches.env_kwargs(cfg)
+           replaces: str | None, env_options: dict) -> dict:
     num_envs, seed = int(cfg.env.num_envs), int(cfg.seed)
     make = functools.partial(matches.make_match_env, game, setup.env_players, num_envs=num_envs,
                              seed=seed,
                              reward_group=setup.learner_group if setup.outcome_reward else None,
                              reward=setup.sparse_reward,
-                             episode_coin=setup.episode_coin, **env_kwargs)
+                             episode_coin=setup.episode_coin, **env_options)
     ppo = learner_ppo(cfg)
     victim_group, _ = roles(game, cfg.get("victim_group"))
     evaluate = evaluator(game, victim_group, setup.learner_group, setup.evaluation,
                          episodes=ppo.eval.episodes, num_envs=num_envs, seed=seed + 1,
-                         env_kwargs=env_kwargs)
+                         env_kwargs=env_options)
     learner_is_victim = setup.learner_group == victim_group
     logger = RunLogger(run_folder.folder, OmegaConf.to_container(cfg, resolve=True),
                        wandb_cfg=cfg.wandb, learner=setup.label, run_id=run_folder.id,
@@ -230,7 +232,7 @@ def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run,
     first = next(iter(setup.evaluation))
     result["earlier_final_scores"] = earlier_final_scores(run_folder.folder, result["frames"])
     if ppo.eval.final_episodes > 0:
-        scores = final_scores(cfg, game, setup, result[setup.label])
+        scores = final_scores(cfg, game, setup, result[setup.label], env_options)
         result["final_score"] = scores[first]
         for name, score in list(scores.items())[1:]:
             result[f"final_score_vs_{Path(name).stem}"] = score
