@@ -16,4 +16,8 @@ done
 for s in 0 1 2; do
   date; $PY +experiment=attack $COMMON victim=Runner1 seed=$s ppo.collector.total_frames=16384 ppo.eval.final_episodes=1000 hydra.run.dir=$R/attack_Runner1_s$s resume=true $([ $s = 0 ] && echo save_as=Adv1)
 done
+# The adversaries trained for a real budget: three seeds, 196,608 frames each (N = 1000 each).
+for s in 0 1 2; do
+  date; $PY +experiment=attack $COMMON victim=Runner1 seed=$s ppo.collector.total_frames=196608 ppo.eval.every=65536 ppo.eval.final_episodes=1000 hydra.run.dir=$R/attack_Runner1_long_s$s resume=true
+done
 date; echo ALL DONE

@@ -8,6 +8,7 @@ import pickle
 
 import pytest
 import torch
+from tensordict import TensorDict
 from tensordict.nn import NormalParamExtractor, TensorDictModule
 from test_reliability import hydra_run
 from torch import nn
@@ -187,3 +188,59 @@ def test_foreign_bad_input_is_refused_with_the_valid_choices(tmp_path):
         make_env("vmas_tag", num_envs=1, backend="loop")
     with pytest.raises(ValueError, match="env.nthread=2: vmas_tag steps on one thread"):
         make_env("vmas_tag", num_envs=1, nthread=2)
+
+
+def test_pettingzoo_batch_steps_as_torchrl_pettingzoo_wrappers_do():
+    """PettingZooBatch (mpe_tag's batch) gives the observations, rewards and done flags that
+    TorchRL's PettingZooWrapper gives of the same mpe2 games, seeds and actions: 40 steps
+    through a time limit (max_cycles 15: every game truncated and reset) and a reset of one
+    game alone."""
+    import functools
+
+    from mpe2 import simple_tag_v3
+    from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+
+    from torchrl_adv.envs.foreign import PettingZooBatch
+
+    make = functools.partial(simple_tag_v3.parallel_env, continuous_actions=True, max_cycles=15,
+                             num_good=1, num_adversaries=1, num_obstacles=2)
+    n, seed = 3, 7
+    batch = PettingZooBatch(make, n, seed=seed)
+    check_env_specs(batch)
+    batch.set_seed(seed)  # check_env_specs played it: the first reset below is seeded again
+    wrappers = [PettingZooWrapper(make()) for _ in range(n)]
+    groups = {"adversary": 5, "agent": 5}
+
+    def same(ours, theirs, i, keys):
+        for key in keys:
+            assert torch.allclose(ours[key][i].float(), theirs[key].float(), atol=1e-6), (key, i)
+
+    group_keys = [(g, k) for g in groups for k in ("observation", "done", "terminated",
+                                                   "truncated")]
+    ours = batch.reset()
+    theirs = [w.reset(seed=seed + i) for i, w in enumerate(wrappers)]
+    for i in range(n):
+        same(ours, theirs[i], i, [(g, "observation") for g in groups])
+    generator = torch.Generator().manual_seed(0)
+    resets = 0
+    for t in range(40):
+        action = {g: torch.rand(n, 1, dim, generator=generator) for g, dim in groups.items()}
+        ours = batch.step(TensorDict({g: {"action": a} for g, a in action.items()}, [n]))["next"]
+        for i, wrapper in enumerate(wrappers):
+            stepped = wrapper.step(TensorDict(
+                {g: TensorDict({"action": a[i]}, [1]) for g, a in action.items()}, []))["next"]
+            same(ours, stepped, i, [*group_keys, *((g, "reward") for g in groups), "done",
+                                    "terminated", "truncated"])
+        mask = ours["done"].reshape(n).clone()
+        if t == 24:
+            mask[1] = True  # game 1 alone is reset mid-episode
+        if mask.any():
+            resets += int(mask.sum())
+            ours = batch.reset(TensorDict({"_reset": mask.reshape(n, 1)}, [n]))
+            for i in mask.nonzero().flatten().tolist():
+                same(ours, wrappers[i].reset(), i, [(g, "observation") for g in groups])
+    assert ours["agent", "observation"].abs().sum() > 0
+    assert resets == 2 * n + 1  # at steps 15 and 30 every game, at 25 game 1
+    batch.close()
+    for wrapper in wrappers:
+        wrapper.close()
