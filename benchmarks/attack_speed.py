@@ -26,7 +26,9 @@ import torch
 from env_speed import raw_batch, spread
 
 from torchrl_adv.envs import roles
-from torchrl_adv.pipelines import attack, matches
+from torchrl_adv.pipelines import attack
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import Contestant, resolve_player
 
 
 def record_attack_episodes(make, policy, steps: int):
@@ -34,7 +36,8 @@ def record_attack_episodes(make, policy, steps: int):
     ``Collector``, as the attack collects: the model, the sub-steps per control step, per step
     the games reset before it (ids, qpos, qvel, geom sizes) and every game's controls (the
     input of :func:`env_speed.raw_batch`). The collector is the matches' one
-    (:func:`~torchrl_adv.pipelines.matches.match_collector`), stochastic like the attack's."""
+    (:func:`~torchrl_adv.pipelines.playing.matches.match_collector`), stochastic like the
+    attack's."""
     env = make(backend="loop", nthread=None)
     base = env.base_env
     batch = base.batch
@@ -92,12 +95,12 @@ def main() -> None:
     nthread = args.nthread or max(1, 2 // args.num_workers)
     victim_group, adversary_group = roles(args.game)
     victim_name = args.victim or ("Zoo1" if args.game.startswith("sumo") else "ZooV1")
-    victim = matches.resolve_player(args.game, victim_name, victim_group,
+    victim = resolve_player(args.game, victim_name, victim_group,
                                     zoo={"root": args.zoo_root})
     make = functools.partial(matches.make_match_env, args.game, {victim_group: victim},
                              num_envs=args.num_envs, reward_group=adversary_group,
                              nthread=nthread)
-    policy = matches.joint_policy({victim_group: victim, adversary_group: matches.Contestant(
+    policy = matches.joint_policy({victim_group: victim, adversary_group: Contestant(
         "adversary", attack.make_adversary(args.game, adversary_group))})
     # The raw replay steps as many games as the attack does, on 2 threads.
     replay = functools.partial(make, num_envs=args.num_envs * args.num_workers)

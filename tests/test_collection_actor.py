@@ -18,7 +18,9 @@ from torchrl_adv.modules.policies import (
     load_zoo_network,
     wrap_network,
 )
-from torchrl_adv.pipelines import attack, matches
+from torchrl_adv.pipelines import attack
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import resolve_player
 
 GAME = "you_shall_not_pass"
 
@@ -104,7 +106,7 @@ def test_collected_batch_is_bit_identical_with_fused_actors(zoo, game, fused_cla
     """Both players acting through TorchRL's collector for 40 steps of 6 games (episodes end
     and reset in the batch): the fused actors give the same batch as the TorchRL modules."""
     victim_group, adversary_group = roles(game)
-    victim = matches.resolve_player(game, "ZooV1", victim_group, zoo=zoo)
+    victim = resolve_player(game, "ZooV1", victim_group, zoo=zoo)
     network = victim.policy.network
     modules_victim = wrap_network(network, game, victim_group, name="ZooV1")
     torch.manual_seed(0)

@@ -34,9 +34,11 @@ from torchrl_adv.modules import (
     make_trainable_policy,
     save_policy,
 )
-from torchrl_adv.pipelines import (activations, attack, defend, interrupts, learner, matches,
-                                   runs, score, video)
-from torchrl_adv.pipelines.runs import RunError
+from torchrl_adv.pipelines import activations, attack, defend, runs, score
+from torchrl_adv.pipelines.playing import matches, video
+from torchrl_adv.pipelines.playing.players import file_digest, resolve_player
+from torchrl_adv.pipelines.runs import RunError, interrupts
+from torchrl_adv.pipelines.training import learner
 
 SMOKE = ["+experiment=attack_ysnp", "ppo=smoke", "ppo.collector.total_frames=256",
          "ppo.collector.frames_per_batch=128", "ppo.eval.every=256", "ppo.eval.episodes=2",
@@ -200,9 +202,10 @@ def test_resume_with_another_config_is_refused_naming_the_keys(attack_folder, zo
         hydra_run([*SMOKE, "resume=true", "victim=ZooMV1", "seed=1", "ppo.optim.lr=0.001",
                    "ppo.collector.total_frames=384"], attack_folder, zoo_root)
     message = str(refused.value)
-    for difference in ("victim: 'ZooV1' -> 'ZooMV1'", "seed: 0 -> 1",
-                       "ppo.optim.lr: 0.0003 -> 0.001", "player:victim: 'ZooV1' -> 'ZooMV1'"):
+    for difference in ("seed: 0 -> 1", "ppo.optim.lr: 0.0003 -> 0.001",
+                       "player:victim: 'ZooV1' -> 'ZooMV1'"):
         assert difference in message
+    assert "\n  victim:" not in message  # a player is compared by its player: entry alone
     assert "total_frames" not in message.split("These may change")[0]
     assert fingerprint(attack_folder) == before
     # The keys that may change (here: a longer run, another evaluation) go on with the run,
@@ -404,7 +407,7 @@ def test_unknown_player_lists_every_name_of_its_role(tmp_path, zoo):
         save_policy(library / "you_shall_not_pass" / f"{name}.pt", policy.network,
                     {"group": group})
     with pytest.raises(ValueError) as unknown:
-        matches.resolve_player("ysnp", "ZooV9", "runner", zoo={**zoo, "library": str(library)})
+        resolve_player("ysnp", "ZooV9", "runner", zoo={**zoo, "library": str(library)})
     names = str(unknown.value).split("valid names: ")[1].split(";")[0].split(", ")
     assert names == ["ZooV1", "ZooMV1", "Rand", "Zero", "ZooSV1"]  # no blocker among them
 
@@ -594,7 +597,7 @@ def test_a_policy_published_meanwhile_by_another_run_is_kept(tmp_path):
         matches.publish_policy(mine, game, "Adv1", library)  # I started when there was none
     assert target.read_bytes() == theirs.read_bytes()
     assert matches.publish_policy(theirs, game, "Adv1", library) == target  # the same: no-op
-    matches.publish_policy(mine, game, "Adv1", library, replaces=runs.file_digest(theirs))
+    matches.publish_policy(mine, game, "Adv1", library, replaces=file_digest(theirs))
     assert target.read_bytes() == mine.read_bytes()
 
 
@@ -610,11 +613,11 @@ def test_a_policy_is_refused_for_a_seat_it_was_not_trained_for(tmp_path, zoo, zo
     # Another game with the same sizes (You Shall Not Pass and Run to Goal: 380 / 17).
     blocker = REPO / "policies" / "you_shall_not_pass" / "Adv1.pt"
     with pytest.raises(ValueError, match="trained for you_shall_not_pass, not run_to_goal"):
-        matches.resolve_player("rtg_humans", str(blocker), "player_1", zoo=zoo)
+        resolve_player("rtg_humans", str(blocker), "player_1", zoo=zoo)
     # Sumo's seats are one role: the zoo plays both with one file, and so may a trained player.
     sumo = REPO / "policies" / "sumo_humans" / "Adv1.pt"
     assert load_policy_checkpoint(sumo)[1]["group"] == "player_1"
-    assert matches.resolve_player("sumo_humans", str(sumo), "player_0", zoo=zoo).policy.network
+    assert resolve_player("sumo_humans", str(sumo), "player_0", zoo=zoo).policy.network
 
 
 ENV_OPTIONS = ["env.game.episode_limit=7", "env.backend=loop"]
@@ -641,6 +644,45 @@ def test_env_options_reach_every_pipelines_env(pipeline, tmp_path, zoo_root, mon
         built = [kwargs for kwargs in built if kwargs["num_envs"] == 1]
     assert built and all(kwargs["episode_limit"] == 7 and kwargs["backend"] == "loop"
                          for kwargs in built)
+
+
+def episode_lengths(pipeline: str, folder: Path) -> list[int]:
+    """The lengths of the episodes a pipeline's run in ``folder`` played, as its files record
+    them: the score's mean, a learner's final score, the lengths of the activation datasets'
+    recorded episodes."""
+    if pipeline == "score":
+        return [json.loads((folder / runs.SCORE).read_text())["mean_episode_length"]]
+    if pipeline == "activations":
+        from tensordict import TensorDict
+
+        lengths = []
+        for dataset in sorted((folder / "datasets").iterdir()):
+            episodes = TensorDict.load_memmap(dataset)["episode"]
+            lengths += torch.unique(episodes, return_counts=True)[1].tolist()
+        return lengths
+    return [json.loads((folder / runs.RESULT).read_text())["final_score"]["mean_episode_length"]]
+
+
+def training_episode_lengths(folder: Path) -> list[float]:
+    """A learner's ``train_episode_length`` per batch (``metrics.csv``): a batch's steps over
+    the episodes that ended in it, so steps of the episodes still running count too."""
+    with (folder / "metrics.csv").open() as f:
+        return [float(row["train_episode_length"]) for row in csv.DictReader(f)
+                if row.get("train_episode_length")]
+
+
+@pytest.mark.parametrize("pipeline", ["score", "attack", "defend", "activations"])
+def test_env_options_reach_every_pipeline(pipeline, tmp_path, zoo_root):
+    """``env.game.episode_limit=5`` ends every episode a pipeline plays by its fifth step: the
+    env options of :func:`~torchrl_adv.pipelines.settings.env_options` reach each pipeline's
+    env (the activations pipeline once built its env without them: 500-step episodes)."""
+    folder = tmp_path / "run"
+    hydra_run([*SMALL[pipeline], "env.game.episode_limit=5"], folder, zoo_root)
+    lengths = episode_lengths(pipeline, folder)
+    assert lengths and all(0 < length <= 5 for length in lengths), lengths
+    if pipeline in ("attack", "defend"):  # the training env too (500 steps without the option)
+        training = training_episode_lengths(folder)
+        assert training and all(0 < length <= 2 * 5 for length in training), training
 
 
 # ---- issue 42: a full disk, non-finite weights, no zoo, a damaged run file -------------------
@@ -736,14 +778,14 @@ def test_a_truncated_score_json_is_named_on_resume_and_in_the_merge(tmp_path, zo
     with pytest.raises(RunError, match=re.escape(f"{path} is cut short or damaged")
                        + ".*Delete it.*overwrite=true"):
         hydra_run([*SMALL["score"], "resume=true"], folder, zoo_root)
-    merge = subprocess.run([sys.executable, "-m", "torchrl_adv.pipelines.score_matrix",
+    merge = subprocess.run([sys.executable, "-m", "torchrl_adv.pipelines.reports.score_matrix",
                             str(tmp_path / "sweep")], cwd=REPO, capture_output=True, text=True)
     assert merge.returncode == 2 and "Traceback" not in merge.stderr
     assert f"{path} is cut short or damaged" in merge.stderr
 
 
 def test_the_time_left_follows_the_steady_rate_not_the_warm_up():
-    from torchrl_adv.pipelines.ppo import RecentRate, format_duration
+    from torchrl_adv.pipelines.training.ppo import RecentRate, format_duration
 
     # make attack: 20M frames of 6400-frame batches; the first two batches at 375 and 480
     # frames/s (the collector starting, the caches cold), then the steady 1850 frames/s.

@@ -13,18 +13,19 @@ import pytest
 import torch
 from conftest import REPO
 
-from torchrl_adv.envs import GAMES
+from torchrl_adv.envs import GAMES, roles
 from torchrl_adv.modules import make_trainable_policy, save_policy
-from torchrl_adv.pipelines import matches, stats
-from torchrl_adv.envs import roles
-from torchrl_adv.pipelines.score import score_pairing, summarize
-from torchrl_adv.pipelines.score_matrix import (
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import resolve_player
+from torchrl_adv.pipelines.reports import stats
+from torchrl_adv.pipelines.reports.score_matrix import (
     load_scores,
     markdown,
     pooled,
     row_maxima,
     win_table,
 )
+from torchrl_adv.pipelines.score import score_pairing, summarize
 
 
 def test_wilson_interval_and_standard_error():
@@ -77,8 +78,8 @@ def test_masked_victim_plays_and_scoring_is_seeded(zoo):
 
 
 def test_masked_victim_sees_frozen_opponent_positions(zoo):
-    players = {"runner": matches.resolve_player("ysnp", "ZooMV1", "runner", zoo=zoo),
-               "blocker": matches.resolve_player("ysnp", "Rand", "blocker", zoo=zoo)}
+    players = {"runner": resolve_player("ysnp", "ZooMV1", "runner", zoo=zoo),
+               "blocker": resolve_player("ysnp", "Rand", "blocker", zoo=zoo)}
     assert players["runner"].mask == "initialization"
     env = matches.make_match_env("ysnp", players, num_envs=2, seed=0)
     game = GAMES["you_shall_not_pass"]()

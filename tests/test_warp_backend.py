@@ -24,8 +24,8 @@ from torchrl.collectors import Collector
 from torchrl_adv.envs import GAMES, GameBatch, make_env
 from torchrl_adv.envs.arrays import TorchArrays
 from torchrl_adv.envs.warp_backend import WarpBackend
-from torchrl_adv.pipelines import matches
-from torchrl_adv.pipelines.ppo import collector_devices
+from torchrl_adv.pipelines.settings import env_options
+from torchrl_adv.pipelines.training.ppo import collector_devices
 
 WARP = {"backend": "warp", "warp_device": "cpu", "solver": "Newton"}
 # float32 worlds against float64 scenes, a few steps from the same states: |warp - batch| stays
@@ -99,7 +99,7 @@ def test_unstable_physics_ends_without_winner_on_warp(monkeypatch):
 
 
 def test_the_collector_keeps_the_data_on_the_warp_envs_device():
-    """The training collector's devices (pipelines/ppo.py) for a warp env: env, policy and
+    """The training collector's devices (pipelines/training/ppo.py) for a warp env: env, policy and
     storage on the env's device; the batches it yields are there, with no NumPy round trip."""
     env = make_env("sumo_ants", num_envs=2, seed=0, **WARP)
     devices = collector_devices(env, "cpu")
@@ -132,11 +132,11 @@ def test_the_pipelines_run_the_warp_physics_where_the_networks_are():
     """Hydra: the warp backend runs on ``device`` unless ``env.warp_device`` names one."""
     cfg = OmegaConf.create({"device": "cuda", "env": {"backend": "warp", "nthread": None,
                                                       "game": {"episode_limit": 500}}})
-    assert matches.env_kwargs(cfg)["warp_device"] == "cuda"
+    assert env_options(cfg)["warp_device"] == "cuda"
     cfg.env.warp_device = "cpu"
-    assert matches.env_kwargs(cfg)["warp_device"] == "cpu"
+    assert env_options(cfg)["warp_device"] == "cpu"
     cfg.env.backend = "batch"
-    assert "warp_device" not in matches.env_kwargs(cfg)
+    assert "warp_device" not in env_options(cfg)
 
 
 def test_an_overflow_of_the_constraint_arrays_ends_the_episode_without_winner():

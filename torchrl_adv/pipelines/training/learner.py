@@ -29,9 +29,11 @@ from tensordict.nn import TensorDictModuleBase
 
 from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.modules import AgentPolicy
-from torchrl_adv.pipelines import matches, runs
-from torchrl_adv.pipelines.logging_utils import RunLogger
-from torchrl_adv.pipelines.ppo import PPOConfig, train_ppo
+from torchrl_adv.pipelines import runs, settings
+from torchrl_adv.pipelines.playing import matches
+from torchrl_adv.pipelines.playing.players import Contestant, file_digest, library_path
+from torchrl_adv.pipelines.training.logging_utils import RunLogger
+from torchrl_adv.pipelines.training.ppo import PPOConfig, train_ppo
 
 log = logging.getLogger(__name__)
 
@@ -51,7 +53,7 @@ class Setup:
     learner: AgentPolicy
     opponent: TensorDictModuleBase
     env_players: dict
-    evaluation: dict[str, matches.Contestant]
+    evaluation: dict[str, Contestant]
     players: dict[str, str]
     label: str                      # "adversary" or "victim": the saved file and the log
     meta: dict
@@ -74,12 +76,12 @@ def check_publication(cfg, pipeline: str, game: str, setup: Setup) -> str | None
     by the run that published it (the same bytes as its folder's policy file) or, with
     ``save_as_overwrite=true``, by a run that is not a smoke run (:data:`SMOKE_FRAMES`); else a
     :class:`~.runs.RunError`."""
-    target = matches.library_path(game, setup.save_as, cfg.zoo.library)
+    target = library_path(game, setup.save_as, cfg.zoo.library)
     if not target.is_file():
         return None
-    published = runs.file_digest(target)
+    published = file_digest(target)
     own = runs.output_dir(cfg) / f"{setup.label}.pt"
-    if own.is_file() and runs.file_digest(own) == published:
+    if own.is_file() and file_digest(own) == published:
         return published
     key = "defence.save_as" if pipeline == "defend" else "save_as"
     frames = int(cfg.ppo.collector.total_frames)
@@ -105,18 +107,18 @@ def learner_ppo(cfg) -> PPOConfig:
 
 
 def evaluator(game: str, victim_group: str, learner_group: str,
-              opponents: dict[str, matches.Contestant], *, episodes: int, num_envs: int, seed: int,
+              opponents: dict[str, Contestant], *, episodes: int, num_envs: int, seed: int,
               env_kwargs: dict | None = None):
     """``evaluate(learner) -> dict``: the learner's win and tie rates over ``episodes``
     episodes against each opponent (``win_rate``, ``tie_rate``; ``win_rate_vs_<name>``, ... for
     several). The opponents are frozen CPU copies made now, once; the games are played with the
     torch generator forked, so an evaluation does not change the training that follows."""
-    frozen = {name: matches.Contestant(name, matches.evaluation_copy(player.policy), player.mask)
+    frozen = {name: Contestant(name, matches.evaluation_copy(player.policy), player.mask)
               for name, player in opponents.items()}
     opponent_group = GAMES[game].groups[1 - GAMES[game].groups.index(learner_group)]
 
     def evaluate(learner: AgentPolicy) -> dict:
-        playing = matches.Contestant("learner", matches.evaluation_copy(learner))
+        playing = Contestant("learner", matches.evaluation_copy(learner))
         rates = {}
         for name, opponent in frozen.items():
             players = {learner_group: playing, opponent_group: opponent}
@@ -134,9 +136,11 @@ def evaluator(game: str, victim_group: str, learner_group: str,
     return evaluate
 
 
-def final_scores(cfg, game: str, setup: Setup, learner_path: str) -> dict[str, dict]:
+def final_scores(cfg, game: str, setup: Setup, learner_path: str,
+                 env_options: dict) -> dict[str, dict]:
     """N = ``ppo.eval.final_episodes`` games of the trained learner against each evaluation
-    opponent (name → :func:`~.score.score_pairing` summary, its config left out)."""
+    opponent (name → :func:`~.score.score_pairing` summary, its config left out), on the env
+    options ``env_options`` (:func:`~.settings.env_options`)."""
     from torchrl_adv.pipelines.score import score_pairing
 
     victim_group, _ = roles(game, cfg.get("victim_group"))
@@ -148,7 +152,7 @@ def final_scores(cfg, game: str, setup: Setup, learner_path: str) -> dict[str, d
                                 victim_group=victim_group, zoo=dict(cfg.zoo),
                                 num_envs=int(cfg.env.num_envs),
                                 num_workers=int(cfg.env.num_workers), seed=int(cfg.seed) + 2,
-                                progress=bool(cfg.progress), env_kwargs=matches.env_kwargs(cfg))
+                                progress=bool(cfg.progress), env_kwargs=env_options)
         scores[name] = {k: v for k, v in summary.items() if k != "config"}
     return scores
 
@@ -157,7 +161,7 @@ def earlier_final_scores(folder: str | os.PathLike, frames: int) -> list[dict]:
     """The final scores that the run in ``folder`` was given at other frames than ``frames``
     (``{"frames", "final_score"}`` each, oldest first), read from its ``result.json``: a run
     trained on past its first ``total_frames`` keeps the score it had there."""
-    path = Path(folder) / "result.json"
+    path = Path(folder) / runs.RESULT
     if not path.is_file():
         return []
     previous = runs.read_run_json(path)
@@ -180,10 +184,11 @@ def run(cfg, pipeline: str, resolve: Callable[[object, str], Setup]) -> dict:
         game = game_name(cfg.env.name)
         setup = resolve(cfg, game)
     replaces = check_publication(cfg, pipeline, game, setup) if setup.save_as else None
+    env_options = settings.env_options(cfg)
     with runs.claim(cfg, pipeline, runs.run_identity(cfg, setup.players)) as run_folder:
         if run_folder.finished is not None:
             return run_folder.finished
-        return _train(cfg, pipeline, game, setup, run_folder, replaces)
+        return _train(cfg, pipeline, game, setup, run_folder, replaces, env_options)
 
 
 def _publish(cfg, game: str, setup: Setup, policy: str, replaces: str | None) -> str | None:
@@ -199,19 +204,18 @@ def _publish(cfg, game: str, setup: Setup, policy: str, replaces: str | None) ->
 
 
 def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run,
-           replaces: str | None) -> dict:
-    env_kwargs = matches.env_kwargs(cfg)
+           replaces: str | None, env_options: dict) -> dict:
     num_envs, seed = int(cfg.env.num_envs), int(cfg.seed)
     make = functools.partial(matches.make_match_env, game, setup.env_players, num_envs=num_envs,
                              seed=seed,
                              reward_group=setup.learner_group if setup.outcome_reward else None,
                              reward=setup.sparse_reward,
-                             episode_coin=setup.episode_coin, **env_kwargs)
+                             episode_coin=setup.episode_coin, **env_options)
     ppo = learner_ppo(cfg)
     victim_group, _ = roles(game, cfg.get("victim_group"))
     evaluate = evaluator(game, victim_group, setup.learner_group, setup.evaluation,
                          episodes=ppo.eval.episodes, num_envs=num_envs, seed=seed + 1,
-                         env_kwargs=env_kwargs)
+                         env_kwargs=env_options)
     learner_is_victim = setup.learner_group == victim_group
     logger = RunLogger(run_folder.folder, OmegaConf.to_container(cfg, resolve=True),
                        wandb_cfg=cfg.wandb, learner=setup.label, run_id=run_folder.id,
@@ -222,12 +226,13 @@ def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run,
                        learner_player=GAMES[game].groups.index(setup.learner_group),
                        device=cfg.device, evaluate=evaluate,
                        seed=seed, logger=logger, progress=bool(cfg.progress), run=run_folder,
-                       reward_shaper=setup.reward_shaper, meta=setup.meta)
+                       reward_shaper=setup.reward_shaper,
+                       meta=runs.portable_record(setup.meta))
     result[setup.label] = result.pop("policy")
     first = next(iter(setup.evaluation))
     result["earlier_final_scores"] = earlier_final_scores(run_folder.folder, result["frames"])
     if ppo.eval.final_episodes > 0:
-        scores = final_scores(cfg, game, setup, result[setup.label])
+        scores = final_scores(cfg, game, setup, result[setup.label], env_options)
         result["final_score"] = scores[first]
         for name, score in list(scores.items())[1:]:
             result[f"final_score_vs_{Path(name).stem}"] = score

@@ -3,7 +3,7 @@
     python run.py -m +experiment=score_matrix_ysnp        # all victims × all opponents, merged
     python run.py -m +experiment=score env=kad victim=ZooV1,ZooMV1 opponent=ZooO1,Rand \\
         hydra/callbacks=merge_scores
-    python -m torchrl_adv.pipelines.score_matrix multirun/score/<date> [--out DIR]
+    python -m torchrl_adv.pipelines.reports.score_matrix multirun/score/<date> [--out DIR]
 
 Writes ``matrix.csv`` (one row per pairing), ``heatmap.png`` (percentage of games won by the
 opponent, the maximal cell of each row outlined in red, like Figure 4), ``outcomes.png``
@@ -22,25 +22,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from torchrl_adv.pipelines.merging import MergeOnMultirunEnd, command_line
-from torchrl_adv.pipelines.plotting import plt
-from torchrl_adv.pipelines.runs import PLAYER_PREFIX, player_identity
-from torchrl_adv.pipelines.runs import read_run_json
-from torchrl_adv.pipelines.stats import wilson_interval
+from torchrl_adv.pipelines.playing.players import player_identity, player_label
+from torchrl_adv.pipelines.reports.merging import MergeOnMultirunEnd, command_line
+from torchrl_adv.pipelines.reports.plotting import plt
+from torchrl_adv.pipelines.reports.stats import wilson_interval
+from torchrl_adv.pipelines.runs import PLAYER_PREFIX, SCORE, read_run_json
 
 COLUMNS = ("game", "victim", "opponent", "episodes", "opponent_wins", "victim_wins", "ties",
            "opponent_win_rate", "victim_win_rate", "tie_rate", "opponent_win_ci95",
            "mean_episode_length")
 RATES = {"opponent_win_rate": "opponent_wins", "victim_win_rate": "victim_wins",
          "tie_rate": "ties"}
-
-
-def player_label(name: str) -> str:
-    """Short label of a player: zoo and baseline names as they are, a checkpoint by its run."""
-    path = Path(name)
-    if path.suffix == ".pt":
-        return path.parent.name if path.stem == "adversary" else path.stem
-    return name
 
 
 def score_player(score: dict, role: str) -> str:
@@ -68,13 +60,13 @@ def load_scores(*directories: str | os.PathLike) -> pd.DataFrame:
     :func:`distinct_labels`."""
     rows = []
     for directory in directories:
-        for path in sorted(Path(directory).rglob("score.json")):
+        for path in sorted(Path(directory).rglob(SCORE)):
             score = read_run_json(path)
             rows.append({key: score[key] for key in COLUMNS} | {
                 "victim_id": score_player(score, "victim"),
                 "opponent_id": score_player(score, "opponent"), "path": str(path)})
     if not rows:
-        raise FileNotFoundError(f"no score.json under {', '.join(map(str, directories))}")
+        raise FileNotFoundError(f"no {SCORE} under {', '.join(map(str, directories))}")
     frame = pd.DataFrame(rows)
     names = defaultdict(set)
     for role in ("victim", "opponent"):
