@@ -134,10 +134,9 @@ ZOO_GAMES: dict[str, GameSpec] = {
         GameSpec("run_to_goal_humans", "mlp", 59039, "Zoo1"),
         GameSpec("run_to_goal_ants", "mlp", 24905, "Zoo1"),
         # Foreign games (torchrl_adv.envs.foreign): no zoo; the library's trained victim and
-        # its training partner (policies/<game>/, docs/foreign_games.md). mpe_tag has none yet:
-        # its defaults are the baselines.
+        # its training partner (policies/<game>/, docs/foreign_games.md).
         GameSpec("vmas_tag", "mlp", 0, "Chaser1", "Runner1"),
-        GameSpec("mpe_tag", "mlp", 0, "Zero", "Rand"),
+        GameSpec("mpe_tag", "mlp", 0, "Chaser1", "Runner1"),
     )
 }
 """The zoo's part of each game (see :class:`GameSpec`), by canonical game name."""
