@@ -93,11 +93,12 @@ class Tour:
 def error_line(result) -> str:
     """The run's message: from its ``Error:`` line on, else stderr's first lines (Hydra's
     own errors), warnings aside."""
-    lines = [line.strip() for line in result.stderr.splitlines() if line.strip()
-             and "Warning" not in line and not line.startswith("  ")
-             and "HYDRA_FULL_ERROR" not in line]
-    first = next((i for i, line in enumerate(lines) if line.startswith("Error:")), 0)
-    return " / ".join(lines[first:first + 3])[:400]
+    lines = [line for line in result.stderr.splitlines() if line.strip()
+             and "Warning" not in line and "HYDRA_FULL_ERROR" not in line]
+    first = next((i for i, line in enumerate(lines) if line.startswith("Error:")), None)
+    shown = (lines[first:first + 3] if first is not None  # the message with its indented lines
+             else [line for line in lines if not line.startswith("  ")][:3])
+    return " / ".join(line.strip() for line in shown)[:400]
 
 
 def refused(result, *needles) -> tuple[bool, str]:
