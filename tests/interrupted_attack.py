@@ -33,7 +33,8 @@ import torch  # noqa: E402
 
 from torchrl_adv.modules import atomic_write  # noqa: E402
 from torchrl_adv.pipelines import runs, score  # noqa: E402
-from torchrl_adv.pipelines.training import logging_utils, ppo
+from torchrl_adv.pipelines.runs import checkpoints  # noqa: E402
+from torchrl_adv.pipelines.training import logging_utils, ppo  # noqa: E402
 
 MOMENT, TARGET = sys.argv[1], int(sys.argv[2])
 seen: dict[str, int] = {}
@@ -97,7 +98,7 @@ def score_pairing(original, *args, **kwargs):
 
 
 wrap(logging_utils.RunLogger, "log", log_row)
-wrap(runs, "atomic_save", write_checkpoint)
+wrap(checkpoints, "atomic_save", write_checkpoint)  # where save_checkpoint finds it
 wrap(runs, "save_checkpoint", save_checkpoint)
 wrap(ppo, "save_policy", save_policy)
 wrap(score, "score_pairing", score_pairing)
