@@ -47,6 +47,22 @@ def test_every_ppo_and_attack_setting_is_range_checked():
     assert ppo <= schema["defend"]
 
 
+@pytest.mark.parametrize("pipeline", ["score", "attack", "defend", "activations"])
+def test_each_pipelines_schema_has_the_defaults_of_its_yaml(pipeline):
+    """The schema's defaults (settings.PIPELINE_SETTINGS) are those the YAML composes, for
+    every key the YAML holds: the two cannot drift apart."""
+    cfg = composed(f"+experiment={pipeline}")
+    schema = OmegaConf.structured(settings.PIPELINE_SETTINGS[pipeline])
+    differ = {}
+    for key in (key.lstrip(".") for key in dotted(OmegaConf.to_container(schema), "")):
+        default, value = OmegaConf.select(schema, key), OmegaConf.select(cfg, key, default=None)
+        if OmegaConf.is_config(value):
+            value, default = OmegaConf.to_container(value), OmegaConf.to_container(default)
+        if value is not None and value != default:
+            differ[key] = (default, value)
+    assert differ == {}
+
+
 @pytest.mark.parametrize("game,victim_group,victim,opponent,game_options", [
     ("you_shall_not_pass", "runner", "ZooV1", "ZooO1", {}),
     ("kick_and_defend", "kicker", "ZooV1", "ZooO1", {}),

@@ -30,10 +30,10 @@ from omegaconf import OmegaConf
 from torchrl_adv.envs import ALIASES, GAMES, LEARNER_REWARDS, BansalGame, game_name, roles
 from torchrl_adv.envs.backends import BACKENDS
 from torchrl_adv.envs.foreign import ForeignGame
+from torchrl_adv.envs.transforms import MASK_KINDS
 from torchrl_adv.modules.networks import OBS_CLIP
 from torchrl_adv.modules.zoo import ZOO_GAMES, zoo_names
 from torchrl_adv.pipelines.training.reward_norm import REWARD_NORMS
-from torchrl_adv.envs.transforms import MASK_KINDS
 from torchrl_adv.pipelines.training.shaping import SHAPING_KINDS, VALUE_SCALES, ShapingConfig
 
 
@@ -271,7 +271,7 @@ class EnvSettings:
     """The ``env`` block of ``conf/config.yaml``, what every game shares: how many games each
     worker process steps, how many processes, the physics backend and its threads (or, for
     ``warp``, its device), and the game's options. :func:`env_options` is the one builder of
-    what every pipeline passes on to :func:`~.matches.make_match_env`."""
+    what every pipeline passes on to :func:`~.playing.matches.make_match_env`."""
 
     num_envs: int = setting(32, integer(1))  # games stepped by each worker process
     num_workers: int = setting(2, integer(1))  # worker processes (1: the main process)
@@ -292,7 +292,7 @@ def env_problems(cfg) -> list[str]:
 
 def env_options(cfg) -> dict:
     """The env options of a Hydra config that every pipeline passes on to
-    :func:`~.matches.make_match_env` (beside ``env.num_envs``): ``env.backend``,
+    :func:`~.playing.matches.make_match_env` (beside ``env.num_envs``): ``env.backend``,
     ``env.nthread`` and the game options ``env.game``. ``env.nthread`` null gives each worker
     process its share of the machine's cores (the batch backend's default with one process,
     one thread each with ``env.num_workers > 1``). The warp backend runs on ``env.warp_device``
