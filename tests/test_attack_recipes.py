@@ -219,26 +219,61 @@ def test_runs_made_before_the_recipes_resume_and_a_recipe_is_another_run(tmp_pat
 
 
 # ---- end to end ---------------------------------------------------------------------------------
+def _tiny_attack(zoo_root, out, *overrides) -> list[str]:
+    """A YSNP attack of two 64-frame batches in four short games, as a command line."""
+    return [sys.executable, "run.py", "+experiment=attack_ysnp", "ppo=smoke",
+            *overrides, "ppo.collector.total_frames=128",
+            "ppo.collector.frames_per_batch=64", "ppo.eval.episodes=2",
+            "ppo.eval.final_episodes=2", "env.num_envs=4", "env.num_workers=1",
+            "env.game.episode_limit=20", "progress=false", "wandb.mode=disabled",
+            f"zoo.root={zoo_root}", f"hydra.run.dir={out}"]
+
+
+def _longer(command: list[str], frames: int) -> list[str]:
+    """``command`` resumed to ``frames``."""
+    return [*(a for a in command if not a.startswith("ppo.collector.total_frames=")),
+            f"ppo.collector.total_frames={frames}", "resume=true"]
+
+
+def _metrics(out) -> list[dict]:
+    with (out / "metrics.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
 def test_an_attack_with_every_recipe_option_trains_and_resumes(tmp_path, zoo_root):
     out = tmp_path / "run"
-    command = [sys.executable, "run.py", "+experiment=attack_ysnp", "ppo=smoke",
-               "attack.reward=gym_compete", "ppo.loss.reward_norm=return_std",
-               "ppo.model.obs_clip=10", "attack.shaping=victim_novelty",
-               "attack.victim_mixture=[ZooSV1]", "ppo.collector.total_frames=128",
-               "ppo.collector.frames_per_batch=64", "ppo.eval.episodes=2",
-               "ppo.eval.final_episodes=2", "env.num_envs=4", "env.num_workers=1",
-               "env.game.episode_limit=20", "progress=false", "wandb.mode=disabled",
-               f"zoo.root={zoo_root}", f"hydra.run.dir={out}"]
+    command = _tiny_attack(zoo_root, out, "attack.reward=gym_compete",
+                           "ppo.loss.reward_norm=return_std", "ppo.model.obs_clip=10",
+                           "attack.shaping=victim_novelty", "attack.victim_mixture=[ZooSV1]")
     subprocess.run(command, cwd=REPO, check=True, capture_output=True)
     state = torch.load(out / "checkpoint.pt", weights_only=False)
     assert state["reward_norm"]["count"] > 1 and "novelty" in state["reward_shaper"]
-    longer = [a for a in command if not a.startswith("ppo.collector.total_frames=")]
-    subprocess.run([*longer, "ppo.collector.total_frames=192", "resume=true"], cwd=REPO,
-                   check=True, capture_output=True)
-    with (out / "metrics.csv").open() as f:
-        rows = list(csv.DictReader(f))
+    subprocess.run(_longer(command, 192), cwd=REPO, check=True, capture_output=True)
+    rows = _metrics(out)
     assert [int(float(r["frames"])) for r in rows] == [64, 128, 192]
     assert all(float(r["return_std"]) > 0 and float(r["shaping_victim_novelty"]) > 0
                for r in rows)
     _, meta = load_policy_checkpoint(out / "adversary.pt")
     assert meta["obs_clip"] == 10.0
+
+
+def test_the_learning_rate_decays_linearly_over_anneal_frames_across_a_resume(tmp_path, zoo_root):
+    out = tmp_path / "fixed"
+    command = _tiny_attack(zoo_root, out, "ppo.optim.anneal_lr=true",
+                           "ppo.optim.anneal_frames=256")
+    subprocess.run(command, cwd=REPO, check=True, capture_output=True)
+    subprocess.run(_longer(command, 192), cwd=REPO, check=True, capture_output=True)
+    # each row logs the rate its batch trained with: 3e-4 x (1 - frames before it / 256)
+    assert [float(r["lr"]) for r in _metrics(out)] == pytest.approx([3e-4, 2.25e-4, 1.5e-4])
+
+
+def test_an_annealed_run_is_not_resumed_onto_another_schedule(tmp_path, zoo_root):
+    out = tmp_path / "by_total"
+    command = _tiny_attack(zoo_root, out, "ppo.optim.anneal_lr=true")
+    subprocess.run(command, cwd=REPO, check=True, capture_output=True)
+    assert [float(r["lr"]) for r in _metrics(out)] == pytest.approx([3e-4, 1.5e-4])
+    refused = subprocess.run(_longer(command, 192), cwd=REPO, capture_output=True, text=True)
+    assert refused.returncode != 0
+    assert "anneals the learning rate to 0 over 128 frames" in refused.stderr
+    assert "ppo.optim.anneal_frames=128" in refused.stderr
+    assert len(_metrics(out)) == 2

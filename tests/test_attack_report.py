@@ -198,3 +198,25 @@ def test_the_win_rate_figure_has_a_panel_per_victim_with_its_baselines(tmp_path,
     lines = {line.get_label(): line.get_ydata()[0] for line in ants.get_lines()}
     assert lines["Zoo4 (best Zoo) 0.47"] == 0.465 and lines["Rand 0.04"] == 0.044
     assert not any(label.startswith("Zero") for label in lines)    # not measured: no line
+
+
+def test_the_screening_gives_each_attacks_difference_to_the_control_in_standard_errors(tmp_path):
+    for seed, (control, better) in enumerate([(0.1, 0.4), (0.2, 0.5), (0.3, 0.6)]):
+        write_run(tmp_path / f"c{seed}", seed, "victim_value", [(1_015_808, control)])
+        write_run(tmp_path / f"b{seed}", seed, "victim_novelty", [(1_015_808, better)])
+    write_run(tmp_path / "one", 0, None, [(1_015_808, 0.9)])     # one seed: no spread, no SE
+    write_run(tmp_path / "other", 0, None, [(1_015_808, 0.9)], victim="ZooV2")  # no control
+    out = attack_report.merge(tmp_path, control="victim_value")
+
+    screen = pd.read_csv(out / "attack_screening.csv").set_index("attack")
+    assert set(screen["victim"]) == {"ZooV1"}
+    # (0.5 - 0.2) / sqrt(0.01 / 3 + 0.01 / 3)
+    assert screen.loc["victim_novelty", "1M_se_diff"] == pytest.approx(0.3 / math.sqrt(0.02 / 3))
+    assert screen.loc["victim_novelty", "1M_n"] == 3
+    assert math.isnan(screen.loc["plain", "1M_se_diff"])
+    table = (out / "attack_screening.md").read_text()
+    assert "| victim_novelty | 3 | 0.500 ± 0.100 (3), +3.7 SE |" in table
+    assert "| victim_value | 3 | 0.200 ± 0.100 (3), control |" in table
+    assert "| plain | 1 | 0.900 (1) |" in table
+    with pytest.raises(ValueError, match="no run of the control attack 'gym_compete'"):
+        attack_report.merge(tmp_path, control="gym_compete")

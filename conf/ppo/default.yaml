@@ -19,7 +19,8 @@ loss:                       # TorchRL's ClipPPOLoss and GAE
   reward_clip: 10.0         #   at +-reward_clip, updated every step (the original code's VecNormalize)
 optim:                      # Adam, epochs of shuffled minibatches over each batch
   lr: 3.0e-4
-  anneal_lr: false          # true: lr decays linearly to 0 at total_frames
+  anneal_lr: false          # true: lr decays linearly to 0 at anneal_frames
+  anneal_frames: null       #   (null: at total_frames, which then may not change on resume)
   minibatches: 4
   epochs: 4
   max_grad_norm: 0.5

@@ -16,7 +16,7 @@ hydra:
       override_dirname:
         # keys that may change when a run is continued (pipelines/runs/identity.py MAY_CHANGE_ON_RESUME)
         exclude_keys: [experiment, sweep, resume, overwrite, progress, device, env.backend, env.nthread,
-                       ppo.collector.total_frames, ppo.eval.every, ppo.eval.episodes,
+                       ppo.collector.total_frames, ppo.optim.anneal_frames, ppo.eval.every, ppo.eval.episodes,
                        ppo.eval.final_episodes, zoo.root, zoo.cache_dir, zoo.library,
                        wandb.mode]
   sweeper:

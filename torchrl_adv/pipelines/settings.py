@@ -184,7 +184,9 @@ class OptimSettings:
     """Adam over the learner's network: epochs of shuffled minibatches per batch."""
 
     lr: float = setting(3e-4, number(0, open_low=True))  # Adam's learning rate
-    anneal_lr: bool = setting(False, flag())  # decay lr linearly to 0 at total_frames
+    anneal_lr: bool = setting(False, flag())  # decay lr linearly to 0 at anneal_frames
+    # the frames of that decay (null: total_frames, which then may not change on resume)
+    anneal_frames: Any = setting(None, integer(1, optional=True))
     minibatches: int = setting(4, integer(1))  # minibatches per epoch
     epochs: int = setting(4, integer(1))  # passes over each batch
     max_grad_norm: float = setting(0.5, number(0, open_low=True))  # gradient norm clip

@@ -21,6 +21,10 @@ Writes
   over all of them at 5 / 10 / 20M, the seed the paper would pick (:func:`picked_seeds`) with its
   final score and 95% interval, and, given score matrices (``--baselines``), the victim's best
   Zoo opponent and whether the picked seed beats it;
+* with ``--control ATTACK``, ``attack_screening.md`` / ``.csv``: per victim, every attack's
+  mean ± std over seeds at 1 / 2 / 5M and its difference to the control attack of that victim
+  in standard errors (Welch's: the difference of the means over the root of the summed squared
+  standard errors of the two means);
 * ``win_rate_over_time.png``: the evaluation win rate against frames, the mean over seeds with
   its min-max band (as far as every seed has got) and each seed thin, one colour per attack,
   one panel per victim, with the victim's best Zoo opponent, Rand and Zero as horizontal lines
@@ -46,6 +50,7 @@ from torchrl_adv.pipelines.runs import RESULT, read_run_json
 
 MILESTONES = (1_000_000, 2_000_000, 5_000_000, 10_000_000, 20_000_000)
 TARGET = ["game", "victim", "attack"]
+SCREEN_MILESTONES = ("1M", "2M", "5M")
 PICK_WINDOW = 50     # batches: the original code's highest_win_rate.py, --episode-window 50
 BASELINES = ("Rand", "Zero")
 FINAL_COLUMNS = ("final_win_rate", "final_ci_low", "final_ci_high", "final_episodes",
@@ -226,6 +231,60 @@ def picked_seeds(runs: pd.DataFrame) -> pd.DataFrame:
     return ranked.groupby(TARGET, as_index=False).first()
 
 
+def screening_table(per_run: pd.DataFrame, control: str,
+                    at: tuple[str, ...] = SCREEN_MILESTONES) -> pd.DataFrame:
+    """Per victim and attack, at each milestone ``at``: the mean, std and number of seeds, and
+    the difference of the mean to the ``control`` attack's in standard errors (``<m>_se_diff``:
+    Welch's, NaN where either side has fewer than two seeds there). Victims without the
+    control attack are left out."""
+    rows = []
+    for (game, victim), runs in per_run.groupby(["game", "victim"]):
+        control_runs = runs[runs["attack"] == control]
+        if control_runs.empty:
+            continue
+        for attack, group in runs.groupby("attack"):
+            row = {"game": game, "victim": victim, "attack": attack,
+                   "seeds": group["seed"].nunique()}
+            for milestone in at:
+                mine, theirs = group[milestone].dropna(), control_runs[milestone].dropna()
+                row[f"{milestone}_mean"] = mine.mean() if len(mine) else np.nan
+                row[f"{milestone}_std"] = mine.std(ddof=1) if len(mine) > 1 else np.nan
+                row[f"{milestone}_n"] = len(mine)
+                se = np.sqrt(mine.var(ddof=1) / len(mine) + theirs.var(ddof=1) / len(theirs)) \
+                    if len(mine) > 1 and len(theirs) > 1 else np.nan
+                row[f"{milestone}_se_diff"] = (mine.mean() - theirs.mean()) / se \
+                    if attack != control and se > 0 else np.nan
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def screening_markdown(table: pd.DataFrame, control: str,
+                       at: tuple[str, ...] = SCREEN_MILESTONES) -> str:
+    """:func:`screening_table` as markdown: ``mean ± std (seeds)`` and, beside an attack that
+    is not the control, its difference to it in standard errors."""
+    def cell(row, milestone):
+        n = row[f"{milestone}_n"]
+        if not n:
+            return ""
+        text = f"{row[f'{milestone}_mean']:.3f}"
+        if n > 1:
+            text += f" ± {row[f'{milestone}_std']:.3f}"
+        text += f" ({n})"
+        if row["attack"] == control:
+            return f"{text}, control"
+        diff = row[f"{milestone}_se_diff"]
+        return text if np.isnan(diff) else f"{text}, {diff:+.1f} SE"
+
+    lines = [f"Evaluation win rate, mean ± std over seeds (seeds there); beside each attack its "
+             f"difference to the control ({control}) in standard errors.", "",
+             "| game | victim | attack | seeds | " + " | ".join(at) + " |",
+             "|---" * (4 + len(at)) + "|"]
+    for _, row in table.iterrows():
+        lines.append(f"| {row['game']} | {row['victim']} | {row['attack']} | {row['seeds']} | "
+                     + " | ".join(cell(row, m) for m in at) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def load_baselines(*matrices: str | os.PathLike) -> pd.DataFrame:
     """Each victim's baselines from score matrices (``matrix.csv``): its best Zoo opponent (name
     and win rate) and the win rates of Rand and Zero. One row per game and victim."""
@@ -376,10 +435,12 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike,
 
 
 def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = None,
-          baselines: list[str | os.PathLike] | None = None, window: int = PICK_WINDOW) -> Path:
+          baselines: list[str | os.PathLike] | None = None, window: int = PICK_WINDOW,
+          control: str | None = None) -> Path:
     """Merge the runs under ``directories`` into the tables and the figure (module docstring)
     in ``out_dir`` (default: the first directory); ``baselines``: score matrices' ``matrix.csv``
-    files; ``window``: the batches over which the picked seed's training win rate is taken."""
+    files; ``window``: the batches over which the picked seed's training win rate is taken;
+    ``control``: the attack the others are screened against."""
     runs, curves = load_runs(*directories, window=window)
     baselines = load_baselines(*baselines) if baselines else None
     out = Path(out_dir or directories[0])
@@ -402,6 +463,14 @@ def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = N
         (out / "attack_by_victim.md").write_text(victim_table_markdown(by_victim),
                                                  encoding="utf-8")
         plot_win_rate_over_time(curves, out / "win_rate_over_time.png", baselines)
+        if control is not None:
+            if control not in set(per_run["attack"]):
+                raise ValueError(f"no run of the control attack {control!r}; the attacks are: "
+                                 + ", ".join(sorted(set(per_run["attack"]))))
+            screen = screening_table(per_run, control)
+            screen.to_csv(out / "attack_screening.csv", index=False)
+            (out / "attack_screening.md").write_text(screening_markdown(screen, control),
+                                                     encoding="utf-8")
     return out
 
 
@@ -416,7 +485,9 @@ def main() -> None:
         "--baselines": {"nargs": "+", "metavar": "MATRIX_CSV", "help":
                         "score matrices (matrix.csv) giving each victim's Zoo, Rand and Zero"},
         "--window": {"type": int, "default": PICK_WINDOW, "help":
-                     "batches over which the training win rate picks the seed (default 50)"}})
+                     "batches over which the training win rate picks the seed (default 50)"},
+        "--control": {"metavar": "ATTACK", "help": "screen every attack against this one "
+                      "(e.g. victim_value): attack_screening.md"}})
 
 
 if __name__ == "__main__":

@@ -29,6 +29,8 @@ MAY_CHANGE_ON_RESUME = (
     "zoo.root", "zoo.cache_dir", "zoo.library",       # where players are read from: players
                                                       # are compared by name or file sha256
     "ppo.collector.total_frames",                     # train longer (or stop sooner)
+    "ppo.optim.anneal_frames",                        # the lr's decay: checked against the
+                                                      # checkpoint's instead (train_ppo)
     "ppo.eval",                                       # evaluations and the final score only
     "save_as", "defence.save_as",                     # where the result is published,
     "save_as_overwrite",                              # and whether it may replace a policy

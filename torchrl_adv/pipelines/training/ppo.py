@@ -114,6 +114,18 @@ def _shaper_state(reward_shaper) -> dict:
     return state_dict() if state_dict is not None else {}
 
 
+def _check_lr_horizon(state: dict, optim, lr_horizon: int, out_dir: Path) -> None:
+    """Refuse to resume an annealed run whose learning rate would follow another schedule (its
+    decay follows total_frames, which was changed)."""
+    stored = state.get("lr_horizon")
+    if optim.anneal_lr and stored is not None and stored != lr_horizon:
+        raise runs.RunError(
+            f"{out_dir} anneals the learning rate to 0 over {stored} frames; going on with "
+            f"{lr_horizon} would change its schedule. Keep it with "
+            f"ppo.optim.anneal_frames={stored} (the learning rate stays 0 beyond), or start "
+            "over in another folder.")
+
+
 def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str | Path,
               final_name: str = "policy.pt", num_workers: int = 1,
               learner_player: int | None = None, device: str = "cpu", evaluate=None,
@@ -183,8 +195,11 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
     reward_norm = (ReturnStdNormalizer(loss.gamma, loss.reward_clip)
                    if loss.reward_norm == "return_std" else None)
 
+    # The learning rate decays to 0 over this many frames (with anneal_lr).
+    lr_horizon = optim.anneal_frames or total_frames
     frames, history = 0, []
     if state is not None:
+        _check_lr_horizon(state, optim, lr_horizon, out_dir)
         network.load_state_dict(state["network"])
         optimizer.load_state_dict(state["optimizer"])
         frames, history = int(state["frames"]), list(state["history"])
@@ -246,7 +261,7 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
             frames += data.numel()
             if optim.anneal_lr:
                 for param_group in optimizer.param_groups:
-                    param_group["lr"] = optim.lr * max(0.0, 1 - frames / total_frames)
+                    param_group["lr"] = optim.lr * max(0.0, 1 - frames / lr_horizon)
 
             # -- bookkeeping ---------------------------------------------------------------------
             done = data["next", "done"].reshape(-1)
@@ -275,6 +290,7 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
             runs.save_checkpoint({"network": network.state_dict(),
                                   "optimizer": optimizer.state_dict(), "frames": frames,
                                   "history": history, "torch_rng": torch.get_rng_state(),
+                                  **({"lr_horizon": lr_horizon} if optim.anneal_lr else {}),
                                   **({"reward_norm": reward_norm.state_dict()}
                                      if reward_norm is not None else {}),
                                   **({"reward_shaper": shaper_state} if shaper_state else {}),

@@ -1,0 +1,8 @@
+- +experiment=score
+- env=sumo_humans
+- victim=Zoo1
+- opponent=Adv1
+- episodes=1000
+- seed=7
+- progress=false
+- zoo.root=../shared/agent-zoo
