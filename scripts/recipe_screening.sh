@@ -6,17 +6,19 @@
 #   SEEDS=0,1,2     VARIANTS="control original ..." (default: all of the game's)
 #   DRY=1           print the commands only
 #   OUT=results/runs  NUM_ENVS=128  EXTRA="..." (more overrides: a quick check of the script)
+#   RUN=/frozen/checkout/run.py  PROJECT=.   the code of a frozen checkout (git worktree), so that
+#                   edits here do not reach the runs; their files still land in PROJECT
 # Every run resumes (the seeds sweep sets resume=true), so the script can be stopped and rerun.
 # At the end the screening table (attack_screening.md, each variant's difference to the control
 # in standard errors) is written into the folder: attack_report --control.
 set -e
-cd "$(dirname "$0")/.."
+cd "${PROJECT:-$(dirname "$0")/..}"
 GAME=${GAME:-ysnp}
 FRAMES=${FRAMES:-2000000}
 SEEDS=${SEEDS:-0,1,2}
 OUT=${OUT:-results/runs}
 NUM_ENVS=${NUM_ENVS:-128}
-PY="${PYTHON:-python} run.py"
+PY="${PYTHON:-python} ${RUN:-run.py}"
 case $GAME in
   ysnp)  EXP=attack_ysnp; CONTROL="attack.shaping=victim_value"; CONTROL_NAME=victim_value
          ALL="control original novelty mixture anneal_lr" ;;
