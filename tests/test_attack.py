@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import json
 import subprocess
 import sys
 
@@ -17,6 +18,7 @@ from torchrl_adv.envs import roles
 from torchrl_adv.modules import load_policy_checkpoint, make_policy
 from torchrl_adv.pipelines import attack
 from torchrl_adv.pipelines.playing.players import resolve_player
+from torchrl_adv.pipelines.score import score_pairing
 from torchrl_adv.pipelines.settings import env_option
 
 TINY = attack.PPOConfig.from_config({
@@ -63,11 +65,11 @@ def test_short_attack_checkpoints_resumes_and_saves(game, zoo, tmp_path):
     assert policy.network.obs_normalizer.count.item() == 384
 
 
-def test_attack_cli_runs_and_resumes(tmp_path, zoo_root):
+def test_attack_cli_runs_and_resumes(tmp_path, zoo_root, zoo):
     out = tmp_path / "run"
     command = [sys.executable, "run.py", "+experiment=attack_ysnp", "ppo=smoke",
                "ppo.collector.total_frames=512", "ppo.collector.frames_per_batch=256",
-               "ppo.eval.every=256", "ppo.eval.episodes=2", "ppo.eval.final_episodes=2",
+               "ppo.eval.every=256", "ppo.eval.episodes=2", "ppo.eval.final_episodes=8",
                "env.num_envs=4",
                "env.num_workers=1", "progress=false", "wandb.mode=offline",
                f"zoo.root={zoo_root}", f"hydra.run.dir={out}"]
@@ -80,6 +82,13 @@ def test_attack_cli_runs_and_resumes(tmp_path, zoo_root):
         rows = list(csv.DictReader(f))
     assert [int(float(r["frames"])) for r in rows] == [256, 512]
     assert "eval_win_rate" in rows[-1] and float(rows[-1]["fps"]) > 0
+    # The final score is the score pipeline's of the adversary with the run's seed + 2: the
+    # same episodes, played again in another process.
+    final = json.loads((out / "result.json").read_text())["final_score"]
+    again = score_pairing("you_shall_not_pass", "ZooV1", str(out / "adversary.pt"), episodes=8,
+                          zoo=zoo, num_envs=4, num_workers=1, seed=2, progress=False)
+    for key in ("opponent_wins", "victim_wins", "ties", "mean_episode_length"):
+        assert again[key] == final[key], key
 
     # Killed after logging a batch but before checkpointing it: the resumed run logs it once.
     with (out / "metrics.csv").open("a") as f:
