@@ -220,3 +220,12 @@ def test_the_screening_gives_each_attacks_difference_to_the_control_in_standard_
     assert "| plain | 1 | 0.900 (1) |" in table
     with pytest.raises(ValueError, match="no run of the control attack 'gym_compete'"):
         attack_report.merge(tmp_path, control="gym_compete")
+
+
+def test_a_victim_whose_runs_are_not_evaluated_yet_is_in_the_victim_table(tmp_path):
+    write_run(tmp_path / "a0", 0, None, [(5_013_504, 0.5)])
+    write_run(tmp_path / "new", 0, None, [], train_win_rates=[0.1], victim="ZooV2")
+    out = attack_report.merge(tmp_path)
+    table = (out / "attack_by_victim.md").read_text()
+    assert "| you_shall_not_pass | ZooV2 | plain | 1 |  |  |  |" in table
+    assert "| you_shall_not_pass | ZooV1 | plain | 1 | 0.500 (1) |" in table

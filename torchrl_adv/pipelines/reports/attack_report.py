@@ -323,6 +323,8 @@ def victim_table(runs: pd.DataFrame, per_run: pd.DataFrame,
         stats = per_run.groupby(TARGET)[milestone].agg(["mean", "std", "count"])
         table = table.merge(stats.add_prefix(f"{milestone}_").reset_index(), on=TARGET,
                             how="left")
+        # a victim whose runs have not been evaluated yet has no seed there
+        table[f"{milestone}_count"] = table[f"{milestone}_count"].fillna(0).astype(int)
     picked = picked_seeds(runs)[[*TARGET, "seed", "end_train_win_rate", *FINAL_COLUMNS]] \
         .rename(columns={"seed": "picked_seed"})
     table = table.merge(picked, on=TARGET, how="left")

@@ -89,6 +89,9 @@ hydra:
     formatters:
       simple:
         format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
+      portable:
+        (): torchrl_adv.pipelines.runs.files.PortableFormatter
+        format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
     handlers:
       console:
         class: logging.StreamHandler
@@ -96,7 +99,7 @@ hydra:
         stream: ext://sys.stdout
       file:
         class: logging.FileHandler
-        formatter: simple
+        formatter: portable
         filename: ${hydra.runtime.output_dir}/${hydra.job.name}.log
     root:
       level: INFO
@@ -106,9 +109,9 @@ hydra:
     disable_existing_loggers: false
   callbacks:
     merge_attacks:
-      _target_: torchrl_adv.pipelines.attack_report.MergeAttacks
+      _target_: torchrl_adv.pipelines.reports.attack_report.MergeAttacks
     check_before_start:
-      _target_: torchrl_adv.pipelines.runs.CheckBeforeStart
+      _target_: torchrl_adv.pipelines.runs.checks.CheckBeforeStart
   env: {}
   mode: MULTIRUN
   searchpath: []
@@ -131,8 +134,8 @@ hydra:
     name: run
     chdir: false
     override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=1,victim=Zoo2
-    id: '1'
-    num: 1
+    id: '0'
+    num: 0
     config_name: config
     env_set: {}
     env_copy: []
@@ -165,7 +168,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: conf
+    - path: ../wt2/conf
       schema: file
       provider: main
     - path: ''
