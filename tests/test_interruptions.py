@@ -29,11 +29,17 @@ ACTIVATIONS = ["+experiment=activations", "timesteps=300", "opponents=[Zero]",
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGKILL: -signal.SIGKILL}
 
 
+def _terminal_signals() -> None:
+    """SIGINT as a terminal leaves it, whatever the tests were started with (a job started in
+    the background of a script inherits SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(arguments: list[str]) -> subprocess.Popen:
     """``python run.py ARGUMENTS`` in a process group of its own, as a terminal starts it."""
     return subprocess.Popen([sys.executable, "run.py", *arguments], cwd=REPO, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_terminal_signals)
 
 
 def stop(arguments: list[str], signum: int, started, delay: float
