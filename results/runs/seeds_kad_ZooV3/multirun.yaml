@@ -153,6 +153,7 @@ hydra:
         - env.backend
         - env.nthread
         - ppo.collector.total_frames
+        - ppo.optim.anneal_frames
         - ppo.eval.every
         - ppo.eval.episodes
         - ppo.eval.final_episodes
@@ -168,7 +169,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: ../wt2/conf
+    - path: ../wt3/conf
       schema: file
       provider: main
     - path: ''
@@ -233,6 +234,7 @@ ppo:
   optim:
     lr: 0.0003
     anneal_lr: false
+    anneal_frames: null
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5

@@ -40,6 +40,7 @@ ppo:
   optim:
     lr: 0.0003
     anneal_lr: false
+    anneal_frames: null
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5
