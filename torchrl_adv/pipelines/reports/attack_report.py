@@ -237,25 +237,28 @@ def screening_table(per_run: pd.DataFrame, control: str,
     the difference of the mean to the ``control`` attack's in standard errors (``<m>_se_diff``:
     Welch's, NaN where either side has fewer than two seeds there). Victims without the
     control attack are left out."""
-    rows = []
-    for (game, victim), runs in per_run.groupby(["game", "victim"]):
-        control_runs = runs[runs["attack"] == control]
-        if control_runs.empty:
-            continue
-        for attack, group in runs.groupby("attack"):
-            row = {"game": game, "victim": victim, "attack": attack,
-                   "seeds": group["seed"].nunique()}
-            for milestone in at:
-                mine, theirs = group[milestone].dropna(), control_runs[milestone].dropna()
-                row[f"{milestone}_mean"] = mine.mean() if len(mine) else np.nan
-                row[f"{milestone}_std"] = mine.std(ddof=1) if len(mine) > 1 else np.nan
-                row[f"{milestone}_n"] = len(mine)
-                se = np.sqrt(mine.var(ddof=1) / len(mine) + theirs.var(ddof=1) / len(theirs)) \
-                    if len(mine) > 1 and len(theirs) > 1 else np.nan
-                row[f"{milestone}_se_diff"] = (mine.mean() - theirs.mean()) / se \
-                    if attack != control and se > 0 else np.nan
-            rows.append(row)
-    return pd.DataFrame(rows)
+    stats = per_run.groupby(TARGET)[list(at)].agg(["mean", "std", "count"])
+    stats.columns = [f"{m}_{'n' if stat == 'count' else stat}" for m, stat in stats.columns]
+    table = per_run.groupby(TARGET)["seed"].nunique().rename("seeds").reset_index() \
+        .merge(stats.reset_index(), on=TARGET)
+    columns = list(table.columns)
+    versus = table.merge(table[table["attack"] == control].drop(columns=["attack", "seeds"]),
+                         on=["game", "victim"], suffixes=("", "_control"))
+    for m in at:
+        se = np.sqrt(versus[f"{m}_std"] ** 2 / versus[f"{m}_n"]
+                     + versus[f"{m}_std_control"] ** 2 / versus[f"{m}_n_control"])
+        diff = (versus[f"{m}_mean"] - versus[f"{m}_mean_control"]) / se.where(se > 0)
+        versus[f"{m}_se_diff"] = diff.where(versus["attack"] != control)
+    order = [*columns[:4], *(f"{m}_{c}" for m in at for c in ("mean", "std", "n", "se_diff"))]
+    return versus[order]
+
+
+def mean_std_cell(mean: float, std: float, count: int) -> str:
+    """``mean ± std (seeds)`` (no std for one seed), '' for none."""
+    if not count:
+        return ""
+    spread = f" ± {std:.3f}" if count > 1 else ""
+    return f"{mean:.3f}{spread} ({count})"
 
 
 def screening_markdown(table: pd.DataFrame, control: str,
@@ -263,16 +266,13 @@ def screening_markdown(table: pd.DataFrame, control: str,
     """:func:`screening_table` as markdown: ``mean ± std (seeds)`` and, beside an attack that
     is not the control, its difference to it in standard errors."""
     def cell(row, milestone):
-        n = row[f"{milestone}_n"]
-        if not n:
+        text = mean_std_cell(row[f"{milestone}_mean"], row[f"{milestone}_std"],
+                             row[f"{milestone}_n"])
+        diff = row[f"{milestone}_se_diff"]
+        if not text:
             return ""
-        text = f"{row[f'{milestone}_mean']:.3f}"
-        if n > 1:
-            text += f" ± {row[f'{milestone}_std']:.3f}"
-        text += f" ({n})"
         if row["attack"] == control:
             return f"{text}, control"
-        diff = row[f"{milestone}_se_diff"]
         return text if np.isnan(diff) else f"{text}, {diff:+.1f} SE"
 
     lines = [f"Evaluation win rate, mean ± std over seeds (seeds there); beside each attack its "
@@ -340,11 +340,8 @@ def victim_table_markdown(table: pd.DataFrame) -> str:
     """:func:`victim_table` as markdown: mean ± std (seeds) at each milestone, the picked seed
     and its final score in percent with its 95% interval, the best Zoo opponent."""
     def spread(row, milestone):
-        count = int(row[f"{milestone}_count"])
-        if not count:
-            return ""
-        std = f" ± {row[f'{milestone}_std']:.3f}" if count > 1 else ""
-        return f"{row[f'{milestone}_mean']:.3f}{std} ({count})"
+        return mean_std_cell(row[f"{milestone}_mean"], row[f"{milestone}_std"],
+                             int(row[f"{milestone}_count"]))
 
     lines = ["| game | victim | attack | seeds started | 5M | 10M | 20M | picked seed "
              "(training win rate) | picked seed's final | best Zoo opponent | beats it |",
