@@ -198,6 +198,7 @@ def test_the_win_rate_figure_has_a_panel_per_victim_with_its_baselines(tmp_path,
     lines = {line.get_label(): line.get_ydata()[0] for line in ants.get_lines()}
     assert lines["Zoo4 (best Zoo) 0.47"] == 0.465 and lines["Rand 0.04"] == 0.044
     assert not any(label.startswith("Zero") for label in lines)    # not measured: no line
+    assert {ax.get_xlim() for ax in visible} == {(0, 20)}          # one x-range: 0 to 20M
 
 
 def test_the_screening_gives_each_attacks_difference_to_the_control_in_standard_errors(tmp_path):

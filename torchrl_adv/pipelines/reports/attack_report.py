@@ -389,12 +389,14 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike,
     the min-max band and each seed as a thin line; one colour per attack, one panel per victim
     (``columns`` panels a row), and the victim's ``baselines`` (:func:`load_baselines`) as
     horizontal lines; a victim of the baselines without runs (not a masked one) gets a panel
-    that says so, so that the figure shows every victim."""
+    that says so, so that the figure shows every victim. Every panel spans 0 to the last
+    milestone (or the longest run), so that the victims compare at a glance."""
     targets = set(curves.groupby(["game", "victim"]).size().index)
     if baselines is not None:
         targets |= set(baselines.loc[~baselines["victim"].str.match(r"ZooM"),
                                      ["game", "victim"]].itertuples(index=False, name=None))
     targets = sorted(targets)
+    x_end = max(MILESTONES[-1], curves["frames"].max() if len(curves) else 0) / 1e6
     columns = max(1, min(columns, len(targets)))
     rows = max(1, -(-len(targets) // columns))
     fig, axes = plt.subplots(rows, columns, figsize=(3.6 * columns, 3.2 * rows), squeeze=False,
@@ -411,7 +413,6 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike,
         target = curves[(curves["game"] == game) & (curves["victim"] == victim)]
         if not len(target):
             ax.text(0.5, 0.5, "no attack runs yet", ha="center", transform=ax.transAxes)
-            ax.set_xlim(0, MILESTONES[-1] / 1e6)
         for attack, sel in target.groupby("attack"):
             stats, seeds = seed_mean_curve(sel), sel["seed"].nunique()
             label = f"{attack} (mean of {seeds} seeds)" if seeds > 1 else f"{attack} (1 seed)"
@@ -423,6 +424,7 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike,
                         color=colours[attack], alpha=0.4, linewidth=0.7)
         ax.set_title(f"{game} {victim}", fontsize=9)
         ax.set_xlabel("million steps")
+        ax.set_xlim(0, x_end)
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
