@@ -201,6 +201,17 @@ def test_the_win_rate_figure_has_a_panel_per_victim_with_its_baselines(tmp_path,
     assert {ax.get_xlim() for ax in visible} == {(0, 20)}          # one x-range: 0 to 20M
 
 
+def test_runs_that_skipped_their_final_score_are_merged_without_a_final_column(tmp_path):
+    for seed in range(2):                       # ppo.eval.final_episodes=0: result.json, no score
+        write_run(tmp_path / f"a{seed}", seed, None, [(1_015_808, 0.1 * (seed + 1))])
+        (tmp_path / f"a{seed}" / "result.json").write_text(json.dumps({"frames": 1_015_808}))
+    out = attack_report.merge(tmp_path, control="plain")
+
+    table = (out / "attack_milestones.md").read_text()
+    assert "| you_shall_not_pass | ZooV1 | plain | 2 |" in table and "final" not in table
+    assert pd.read_csv(out / "attack_screening.csv").loc[0, "1M_n"] == 2
+
+
 def test_the_screening_gives_each_attacks_difference_to_the_control_in_standard_errors(tmp_path):
     for seed, (control, better) in enumerate([(0.1, 0.4), (0.2, 0.5), (0.3, 0.6)]):
         write_run(tmp_path / f"c{seed}", seed, "victim_value", [(1_015_808, control)])
