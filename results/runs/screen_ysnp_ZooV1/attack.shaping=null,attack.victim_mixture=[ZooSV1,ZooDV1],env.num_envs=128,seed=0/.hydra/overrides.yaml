@@ -1,0 +1,10 @@
+- seed=0
+- +experiment=attack_ysnp
+- +sweep=seeds
+- attack.shaping=null
+- attack.victim_mixture=[ZooSV1,ZooDV1]
+- env.num_envs=128
+- ppo.collector.total_frames=1000000
+- progress=False
+- zoo.root=../shared/agent-zoo
+- ppo.eval.final_episodes=0
