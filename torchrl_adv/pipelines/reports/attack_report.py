@@ -197,10 +197,11 @@ def final_column_name(run: pd.Series) -> str:
 def milestone_table(per_run: pd.DataFrame, runs: pd.DataFrame | None = None) -> str:
     """A markdown table: per attack, each seed's win rate and the mean ± std at each milestone
     that at least one seed reached, and at the final scores where ``runs`` holds any."""
-    finals = final_scores(runs) if runs is not None and "final_win_rate" in runs else ()
-    if len(finals):                   # (none where every run skipped it: ppo.eval.final_episodes=0)
-        finals = finals.sort_values("final_frames")
-        finals = finals.assign(column=finals.apply(final_column_name, axis=1))
+    if runs is not None and "final_win_rate" in runs:
+        finals = final_scores(runs).sort_values("final_frames")
+        # reduce: a Series even when no run has a final score (ppo.eval.final_episodes=0)
+        finals = finals.assign(column=finals.apply(final_column_name, axis=1,
+                                                   result_type="reduce"))
         by_column = finals.pivot(index=[*TARGET, "seed"], columns="column",
                                  values="final_win_rate")
         per_run = per_run.merge(by_column[finals["column"].unique()].reset_index(),
