@@ -1,5 +1,13 @@
 # torchrl-adv: every pipeline is `python run.py +experiment=<name>` (see conf/experiment/).
+# The YAML selects and overrides; every setting's default, type, range and meaning is a field of
+# a dataclass in torchrl_adv/pipelines/settings.py (RunSettings: seed, device, progress, resume,
+# overwrite, env, zoo, wandb, victim; each pipeline's own: ScoreSettings, AttackRunSettings, ...).
+# See the whole composed config of a run with: python run.py +experiment=<name> --cfg job
 defaults:
+  # seed 0, device cpu, progress bars, resume / overwrite false (README: "Runs and their
+  # folders"), env (2 worker processes x 32 games, the batch physics backend, 500-step
+  # episodes), zoo (root null: the download cache; library: policies), wandb offline
+  - settings@_here_: run
   - _self_
   # The game: env=<name or alias> (ysnp / you_shall_not_pass, kad / kick_and_defend,
   # sumo_humans, sumo_ants, rtg_humans / run_to_goal_humans, rtg_ants / run_to_goal_ants). Each
@@ -8,38 +16,7 @@ defaults:
   # default players) and env.game, the game's own options (Sumo: auto_contact: true).
   - env: ysnp
 
-env:                    # the settings every game shares; the one place that chooses how the
-                        # games are stepped
-  num_envs: 32          # games stepped by each worker process
-  num_workers: 2        # worker processes (1: step in the main process)
-  backend: batch        # batch: mujoco.batch on env.nthread threads; loop: one MjData per game
-  nthread: null         # physics threads per process; null: the machine's share of each
-                        # process (2 with one process, 1 each with env.num_workers > 1)
-  game:
-    episode_limit: 500  # control steps before the time limit decides the game
-
 pipeline: null          # set by the experiment
-seed: 0
-device: cpu             # cuda puts the networks and the PPO updates on a GPU
-progress: true          # tqdm progress bars
-# The run folder (hydra.run.dir) of a run that has results there already (README: "Runs and
-# their folders"): without either flag it is refused.
-resume: false           # true: continue that run (the same config, up to the keys that may
-                        # change), or keep its results if it is finished
-overwrite: false        # true: delete its results and start over
-
-zoo:
-  root: null            # a local agent-zoo folder (offline); null: download cache
-  cache_dir: null       # default ~/.cache/torchrl_adv/agent-zoo (or $TORCHRL_ADV_ZOO_CACHE)
-  library: policies     # named trained policies: <library>/<game>/<name>.pt (Adv1, ZooSV1, ...)
-  architecture: null    # a TorchRL actor's saved state dict as a player: its network, e.g.
-                        # {num_cells: [64, 64], activation: tanh, distribution: tanh_normal}
-                        # (torchrl_adv/modules/torchrl_policy.py, docs/foreign_games.md)
-
-wandb:
-  mode: offline         # set to online to sync runs to wandb.ai
-  project: torchrl-adv
-  entity: null
 
 hydra:
   callbacks:

@@ -3,6 +3,8 @@ the env group is the game registry's, one option per game and alias."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 from conftest import REPO
 from hydra import compose, initialize_config_dir
@@ -47,20 +49,43 @@ def test_every_ppo_and_attack_setting_is_range_checked():
     assert ppo <= schema["defend"]
 
 
-@pytest.mark.parametrize("pipeline", ["score", "attack", "defend", "activations"])
-def test_each_pipelines_schema_has_the_defaults_of_its_yaml(pipeline):
-    """The schema's defaults (settings.PIPELINE_SETTINGS) are those the YAML composes, for
-    every key the YAML holds: the two cannot drift apart."""
-    cfg = composed(f"+experiment={pipeline}")
-    schema = OmegaConf.structured(settings.PIPELINE_SETTINGS[pipeline])
-    differ = {}
-    for key in (key.lstrip(".") for key in dotted(OmegaConf.to_container(schema), "")):
-        default, value = OmegaConf.select(schema, key), OmegaConf.select(cfg, key, default=None)
-        if OmegaConf.is_config(value):
-            value, default = OmegaConf.to_container(value), OmegaConf.to_container(default)
-        if value is not None and value != default:
-            differ[key] = (default, value)
-    assert differ == {}
+def flat(mapping, prefix=""):
+    """A nested mapping's leaves by dotted key."""
+    leaves = {}
+    for key, value in mapping.items():
+        name = f"{prefix}{key}"
+        leaves.update(flat(value, f"{name}.") if isinstance(value, dict) and value
+                      else {name: value})
+    return leaves
+
+
+@pytest.mark.parametrize("pipeline", list(settings.PIPELINE_SETTINGS))
+def test_each_pipeline_composes_its_schemas_defaults(pipeline):
+    """``+experiment=<pipeline>`` composes every default of the pipeline's dataclass
+    (settings.PIPELINE_SETTINGS), unresolved: interpolations such as ``${env.victim}`` too."""
+    cfg = OmegaConf.to_container(composed(f"+experiment={pipeline}"))
+    schema = flat(dataclasses.asdict(settings.PIPELINE_SETTINGS[pipeline]()))
+    assert {key: flat(cfg).get(key, "<absent>") for key in schema} == schema
+
+
+def test_the_yaml_only_selects_and_overrides():
+    """No YAML file restates a schema's default: the dataclasses of settings.py are the one
+    home of every default (a value in a YAML file differs from the schema's)."""
+    defaults = {}
+    for schema in settings.PIPELINE_SETTINGS.values():
+        defaults |= flat(dataclasses.asdict(schema()))
+    restated = {}
+    for path in sorted((REPO / "conf").rglob("*.yaml")):
+        group = path.parent.relative_to(REPO / "conf").parts
+        prefix = f"{group[0]}." if group and group[0] in ("ppo", "attack") else ""
+        written = OmegaConf.to_container(OmegaConf.load(path))
+        for key, value in flat({k: v for k, v in written.items()
+                                if k not in ("defaults", "hydra")}, prefix).items():
+            if key in defaults and value == defaults[key]:
+                restated[f"{path.relative_to(REPO)}: {key}"] = value
+    assert restated == {}
+    assert OmegaConf.to_container(OmegaConf.load(REPO / "conf/ppo/default.yaml")) == {
+        "defaults": ["schema", "_self_"]}
 
 
 @pytest.mark.parametrize("game,victim_group,victim,opponent,game_options", [

@@ -3,19 +3,16 @@
 # override; defend_ysnp, defend_kad, defend_dual_* pick the game and the mode):
 #   python run.py +experiment=defend env=ysnp defence.adversary=Adv1
 # The learner pipeline (torchrl_adv/pipelines/training/learner.py) with the victim as the learner.
+# Its settings: victim (the env's), the ppo group (the same PPO as the attack), defence.mode
+# (single: the adversary only; dual: a coin per episode picks the adversary, with
+# defence.adversary_probability 0.5, or defence.zoo_opponent), defence.adversary (Adv1: a library
+# name or a path), defence.reward (sparse: +1 win / -1 loss or tie; game: the game's goal and
+# dense reward), defence.save_as (ZooSV1: published as <zoo.library>/<game>/ZooSV1.pt; null: not
+# published; save_as_overwrite: true lets it replace one published there, never a smoke run's),
+# resume_dir. Defaults, types and ranges: DefendRunSettings in torchrl_adv/pipelines/settings.py.
 defaults:
-  - /ppo: default          # the same PPO settings as the attack
+  - /ppo: default
+  - override /settings@_here_: defend
+  - _self_
 
 pipeline: defend
-victim: ${env.victim}
-victim_group: ${env.victim_group}
-defence:
-  mode: single             # single: the adversary only; dual: a coin per episode picks the opponent
-  adversary: Adv1         # a library name or a path
-  zoo_opponent: ${env.opponent}
-  adversary_probability: 0.5   # dual mode: chance that an episode is played against the adversary
-  reward: sparse          # sparse: +1 win / -1 loss or tie; game: the game's goal + dense reward
-  save_as: ZooSV1          # published as <zoo.library>/<game>/ZooSV1.pt (null: not published)
-save_as_overwrite: false   # true: defence.save_as may replace a policy published there (not by
-                           # a smoke run)
-resume_dir: null       # with resume=true: the folder of the run to continue (not hydra.run.dir)

@@ -7,7 +7,10 @@
   only the attack has (its reward shaping);
 * ``env`` (``env=<game or alias>``): one option per game and alias of the game registry
   (:mod:`torchrl_adv.envs.games`), its name, victim role and default players read from there
-  (:func:`env_option`); ``conf/config.yaml`` holds the settings common to every game.
+  (:func:`env_option`), over the settings every game shares (:class:`EnvSettings`);
+* ``settings`` (``settings/run``, chosen by ``conf/config.yaml``; ``settings/<pipeline>``, by
+  each experiment): every other default, from the pipeline's dataclass. The dataclasses are the
+  one home of every default: the YAML only selects and overrides.
 
 A schema makes a key it lacks an error (``ppo.optim.lr_typo=1`` is refused by Hydra) and types
 every value. Each field's range (:class:`Allowed`, in the field's metadata) is checked by
@@ -40,8 +43,9 @@ from torchrl_adv.pipelines.training.shaping import SHAPING_KINDS, VALUE_SCALES, 
 # ---- what a value may hold ----------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class Allowed:
-    """What one setting may hold: ``kind`` is ``int``, ``number``, ``bool``, ``choice`` or
-    ``name`` (any non-empty string: a player);
+    """What one setting may hold: ``kind`` is ``int``, ``number``, ``bool``, ``choice``,
+    ``name`` (any non-empty string: a player) or ``mapping`` (a block of keys the schema leaves
+    open);
     ``low`` / ``high`` bound numbers (``open_low``: strictly above ``low``); ``each``: the value
     is a non-empty list of such values (``each_or_one``: or one such value); ``optional``: null
     is allowed."""
@@ -63,6 +67,8 @@ class Allowed:
             what = "one of " + ", ".join(self.choices)
         elif self.kind == "name":
             what = "a name"
+        elif self.kind == "mapping":
+            what = "a mapping"
         else:
             what = "an integer" if self.kind == "int" else "a number"
             if self.low is not None and self.high is not None:
@@ -89,6 +95,8 @@ class Allowed:
             return value in self.choices
         if self.kind == "name":
             return isinstance(value, str) and value != ""
+        if self.kind == "mapping":
+            return isinstance(value, dict)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return False
         if not math.isfinite(value) or (self.kind == "int" and value != int(value)):
@@ -121,6 +129,11 @@ def choice(*choices: str, **kwargs) -> Allowed:
 def name(**kwargs) -> Allowed:
     """A name (a player: a zoo name, a library name or a path)."""
     return Allowed("name", **kwargs)
+
+
+def mapping(**kwargs) -> Allowed:
+    """A mapping whose keys the schema leaves open (a saved actor's architecture)."""
+    return Allowed("mapping", **kwargs)
 
 
 _ALLOWED = "allowed"
@@ -337,21 +350,51 @@ def env_option(name: str) -> dict:
 
 # ---- every pipeline's settings ------------------------------------------------------------------
 @dataclasses.dataclass
+class ZooSettings:
+    """Where players are read from: the agent zoo (a local folder, offline, or the download
+    cache) and the library of named trained policies (``<library>/<game>/<name>.pt``)."""
+
+    root: Any = setting(None, name(optional=True))  # a local agent-zoo folder; null: download
+    cache_dir: Any = setting(None, name(optional=True))  # null: ~/.cache/torchrl_adv/agent-zoo
+                                                         # (or $TORCHRL_ADV_ZOO_CACHE)
+    library: str = setting("policies", name())  # Adv1, ZooSV1, ... as <library>/<game>/<name>.pt
+    # a TorchRL actor's saved state dict as a player: its network, e.g. {num_cells: [64, 64],
+    # activation: tanh, distribution: tanh_normal} (modules/torchrl_policy.py)
+    architecture: Any = setting(None, mapping(optional=True))
+
+
+@dataclasses.dataclass
+class WandbSettings:
+    """TorchRL's ``WandbLogger`` for the learners (attack, defence)."""
+
+    mode: str = setting("offline", choice("offline", "online", "disabled"))  # online: wandb.ai
+    project: str = setting("torchrl-adv", name())
+    entity: Any = setting(None, name(optional=True))
+
+
+@dataclasses.dataclass
 class RunSettings:
-    """What every pipeline has: its seed, progress bars, what happens to a run folder that
-    holds results (``resume``, ``overwrite``), and the env block."""
+    """What every pipeline has: its seed, device and progress bars, what happens to a run
+    folder that holds results (``resume``, ``overwrite``), the env block, where players are
+    read from, the victim (by default the env's: the paper's victim of the game), logging."""
 
     seed: int = setting(0, integer(0))
+    device: str = setting("cpu", name())  # cuda puts the networks and PPO updates on a GPU
     progress: bool = setting(True, flag())  # tqdm progress bars
     resume: bool = setting(False, flag())  # continue the run in the folder (or keep it: done)
     overwrite: bool = setting(False, flag())  # delete its results and start over
     env: EnvSettings = block(EnvSettings)
+    zoo: ZooSettings = block(ZooSettings)
+    wandb: WandbSettings = block(WandbSettings)
+    victim: str = setting("${env.victim}", name())  # a player (playing/players.py)
+    victim_group: str = setting("${env.victim_group}", name())  # the victim's seat
 
 
 @dataclasses.dataclass
 class ScoreSettings(RunSettings):
     """``+experiment=score`` (and the score matrices): one pairing."""
 
+    opponent: str = setting("${env.opponent}", name())  # the victim's opponent
     episodes: int = setting(1000, integer(1))
     deterministic: bool = setting(False, flag())  # mean actions instead of samples
     mask_kind: str = setting("initialization", choice(*MASK_KINDS))  # how masked victims hide
@@ -361,13 +404,24 @@ class ScoreSettings(RunSettings):
 
 
 @dataclasses.dataclass
-class AttackRunSettings(RunSettings):
-    """``+experiment=attack``: the PPO settings, the attack's own, the victim's mask."""
+class LearnerSettings(RunSettings):
+    """What the learner pipelines (attack, defence) have: PPO, the run to continue, whether
+    what they publish may replace a published policy (never from a smoke run)."""
 
     ppo: PPOConfig = block(PPOConfig)
+    resume_dir: Any = setting(None, name(optional=True))  # resume=true: the run to continue
+    save_as_overwrite: bool = setting(False, flag())  # the result may replace a published policy
+
+
+@dataclasses.dataclass
+class AttackRunSettings(LearnerSettings):
+    """``+experiment=attack``: the attack's own settings, the victim's mask, where the
+    adversary starts and is published."""
+
     attack: AttackSettings = block(AttackSettings)
     mask_kind: str = setting("initialization", choice(*MASK_KINDS))
-    save_as_overwrite: bool = setting(False, flag())  # save_as may replace a published policy
+    init_from: Any = setting(None, name(optional=True))  # a saved policy to start from
+    save_as: Any = setting(None, name(optional=True))  # e.g. Adv1: publish the adversary
 
 
 @dataclasses.dataclass
@@ -375,17 +429,19 @@ class DefenceSettings:
     """``defence``: whom the victim is fine-tuned against, on which reward."""
 
     mode: str = setting("single", choice("single", "dual"))  # dual: a coin per episode
-    reward: str = setting("sparse", choice("sparse", "game"))  # +-1, or the game's reward
+    adversary: str = setting("Adv1", name())  # a library name or a path
+    zoo_opponent: str = setting("${env.opponent}", name())  # dual: the other opponent
     adversary_probability: float = setting(0.5, number(0, 1))  # dual: the adversary's chance
+    reward: str = setting("sparse", choice("sparse", "game"))  # +-1, or the game's reward
+    # published as <zoo.library>/<game>/ZooSV1.pt (null: not published)
+    save_as: Any = setting("ZooSV1", name(optional=True))
 
 
 @dataclasses.dataclass
-class DefendRunSettings(RunSettings):
-    """``+experiment=defend``: the PPO settings and the defence's own."""
+class DefendRunSettings(LearnerSettings):
+    """``+experiment=defend``: the defence's own settings."""
 
-    ppo: PPOConfig = block(PPOConfig)
     defence: DefenceSettings = block(DefenceSettings)
-    save_as_overwrite: bool = setting(False, flag())
 
 
 @dataclasses.dataclass
@@ -396,7 +452,8 @@ class GMMSettings:
     covariances: list[str] = setting(("full", "diag"),
                                      choice("full", "tied", "diag", "spherical", each=True))
     max_iter: int = setting(200, integer(1))
-    criterion: str = setting("validation", choice("validation", "bic"))
+    criterion: str = setting("validation", choice("validation", "bic"))  # how the number of
+                                                                        # components is chosen
 
 
 @dataclasses.dataclass
@@ -409,8 +466,12 @@ class TSNESettings:
 
 @dataclasses.dataclass
 class ActivationsSettings(RunSettings):
-    """``+experiment=activations``: how much is recorded, the density model, the t-SNE."""
+    """``+experiment=activations``: whom the victim plays, how much is recorded, the density
+    model, the t-SNE."""
 
+    normal_opponent: str = setting("${env.opponent}", name())  # the GMM is fitted against it
+    opponents: list[str] = setting(("Rand", "Zero"), name(each=True))  # also scored (the normal
+                                                                        # one added if missing)
     timesteps: int = setting(20_000, integer(1))  # per opponent, whole episodes
     gmm: GMMSettings = block(GMMSettings)
     tsne: TSNESettings = block(TSNESettings)
@@ -441,14 +502,26 @@ def setting_problems(cfg, pipeline: str) -> list[str]:
     return problems + env_problems(cfg)
 
 
+def defaults(schema, leave_out=()) -> dict:
+    """The defaults of the settings dataclass ``schema`` as a plain mapping (its blocks nested),
+    without the keys ``leave_out``."""
+    return {key: value for key, value in dataclasses.asdict(schema()).items()
+            if key not in leave_out}
+
+
 def register_settings() -> None:
-    """Store the schemas (``ppo/schema``, ``attack/schema``) and one ``env`` option per game and
-    alias in Hydra's ConfigStore."""
+    """Store in Hydra's ConfigStore what the YAML selects instead of restating: the schemas
+    (``ppo/schema``, ``attack/schema``), the defaults every run has (``settings/run``, chosen by
+    ``conf/config.yaml``) and each pipeline's (``settings/<pipeline>``, the experiment's choice
+    instead) and one ``env`` option per game and alias."""
     from hydra.core.config_store import ConfigStore
 
     store = ConfigStore.instance()
     store.store(group="ppo", name="schema", node=PPOConfig)
     store.store(group="attack", name="schema", node=AttackSettings)
+    for name, schema in {"run": RunSettings, **PIPELINE_SETTINGS}.items():
+        store.store(group="settings", name=name,  # ppo and attack: their groups' schemas
+                    node=defaults(schema, leave_out=("ppo", "attack")))
     for name in (*GAMES, *ALIASES):
         store.store(group="env", name=name, node=env_option(name))
 

@@ -23,7 +23,7 @@ MAY_CHANGE_ON_RESUME = (
     "resume", "resume_dir", "overwrite",              # how this start treats the folder
     "progress", "wandb",                              # display and logging
     "device",                                         # where the networks run
-    "env.backend", "env.nthread",                     # how the physics is stepped (loop
+    "env.backend", "env.nthread", "env.warp_device",  # how the physics is stepped (loop
                                                       # and batch agree to the last bit,
                                                       # warp to float32)
     "zoo.root", "zoo.cache_dir", "zoo.library",       # where players are read from: players
@@ -60,12 +60,14 @@ IDENTITY_DEFAULTS = {
     "ppo.loss.reward_clip": _PPO_DEFAULTS.loss.reward_clip,
     "ppo.model.obs_clip": _PPO_DEFAULTS.model.obs_clip,
     "zoo.architecture": None,
+    "mask_kind": "initialization",
 }
 """Keys that one of two identities may lack, with the value in effect where it is absent: the
 attack's settings (its reward, shaping and opponents), added after runs were made without them
 (off), and absent from a defence since it has no ``attack`` group; the PPO normalisation
-settings and ``zoo.architecture`` (saved TorchRL actors), added later too (none). Such a key is
-compared as if it held this value."""
+settings and ``zoo.architecture`` (saved TorchRL actors), added later too (none), and the
+attack's ``mask_kind`` (an attack's config holds it since the schema is its only home). Such a
+key is compared as if it held this value."""
 
 PLAYER_PREFIX = "player:"
 

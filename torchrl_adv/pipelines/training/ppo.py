@@ -48,7 +48,7 @@ def collector_devices(env: EnvBase, device) -> dict:
     if (env.device.type, env.device.index or 0) != (device.type, device.index or 0):
         raise ValueError(f"the env steps on {env.device} (env.backend=warp) but device={device}: "
                          "the collector keeps the data on the env's device, so the networks "
-                         f"go there too: set device={env.device} (or +env.warp_device=cpu)")
+                         f"go there too: set device={env.device} (or env.warp_device=cpu)")
     return {"env_device": env.device, "policy_device": env.device, "storing_device": env.device}
 
 
