@@ -21,10 +21,10 @@ NUM_ENVS=${NUM_ENVS:-128}
 PY="${PYTHON:-python} ${RUN:-run.py}"
 case $GAME in
   ysnp)  EXP=attack_ysnp; CONTROL="attack.shaping=victim_value"; CONTROL_NAME=victim_value
-         ALL="control original novelty mixture anneal_lr" ;;
+         ALL="control original novelty mixture anneal_lr init_std" ;;
   kad)   EXP=attack_kad;  CONTROL="attack.shaping=null"; CONTROL_NAME=plain
          # no mixture: Kick and Defend has no fine-tuned victims (defend_kad makes them)
-         ALL="control original novelty anneal_lr" ;;
+         ALL="control original novelty anneal_lr init_std" ;;
   *) echo "GAME must be ysnp or kad, not '$GAME'" >&2; exit 2 ;;
 esac
 recipe() {  # a variant's overrides: one change to the control (original: the paper's own recipe)
@@ -37,6 +37,8 @@ recipe() {  # a variant's overrides: one change to the control (original: the pa
     mixture)   echo "attack.shaping=null attack.victim_mixture=[ZooSV1,ZooDV1]" ;;
     # one schedule over the screen's 5M, whatever the pass (FRAMES) stops at
     anneal_lr) echo "$CONTROL ppo.optim.anneal_lr=true ppo.optim.anneal_frames=5000000" ;;
+    # actions' std 0.2 at first, half the humanoids' +-0.4 clip, instead of stable-baselines' 1
+    init_std)  echo "$CONTROL ppo.model.init_std=0.2" ;;
     *) echo "unknown variant '$1' (valid: $ALL)" >&2; exit 2 ;;
   esac
 }

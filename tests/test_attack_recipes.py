@@ -91,6 +91,17 @@ def test_observation_clip_of_a_fresh_adversary_is_kept_in_its_file(tmp_path):
     assert "obs_clip" not in meta and loaded.obs_normalizer.clip == 5.0
 
 
+# ---- the initial action std --------------------------------------------------------------------
+def test_a_fresh_adversary_acts_with_std_init_std_until_it_learns_another():
+    features = torch.zeros(3, 64)
+    default = attack.make_adversary("you_shall_not_pass", "blocker").network.policy.head
+    assert torch.equal(default.logstd, torch.zeros(17))  # stable-baselines' logstd 0: std 1
+    narrow = attack.make_adversary("you_shall_not_pass", "blocker", init_std=0.2)
+    _, scale = narrow.network.policy.head(features)
+    assert torch.allclose(scale, torch.full((3, 17), 0.2))
+    assert narrow.network.policy.head.logstd.requires_grad  # still learnt
+
+
 # ---- the victim mixture ------------------------------------------------------------------------
 def _constant_actor(value: float) -> TensorDictModule:
     return TensorDictModule(lambda obs: torch.full_like(obs, value),
@@ -186,6 +197,7 @@ def _attack_config(zoo_root, overrides=()):
     ("ppo.loss.reward_norm=std", "ppo.loss.reward_norm must be one of none, return_std"),
     ("ppo.loss.reward_clip=0", "ppo.loss.reward_clip must be a number > 0"),
     ("ppo.model.obs_clip=-1", "ppo.model.obs_clip must be a number > 0"),
+    ("ppo.model.init_std=0", "ppo.model.init_std must be a number > 0"),
     ("attack.victim_mixture=[]", "attack.victim_mixture must be a non-empty list, each a name"),
     ("attack.victim_mixture_probability=1.5", "attack.victim_mixture_probability must be a "
                                               "number in [0, 1]"),
@@ -202,9 +214,10 @@ def test_the_report_names_each_recipe():
 
     assert name(attack={"shaping": None, "reward": "outcome"}) == "plain"
     assert name(attack={"reward": "gym_compete"}, ppo={"loss": {"reward_norm": "return_std"},
-                                                       "model": {"obs_clip": 10.0},
+                                                       "model": {"obs_clip": 10.0,
+                                                                 "init_std": 0.2},
                                                        "optim": {"anneal_lr": True}}) == \
-        "gym_compete+return_std+obs_clip10+anneal_lr"
+        "gym_compete+return_std+obs_clip10+init_std0.2+anneal_lr"
     assert name(attack={"shaping": "victim_novelty", "victim_mixture": ["ZooSV1", "ZooDV1"],
                         "victim_mixture_probability": 0.5}) == \
         "victim_novelty+mixture(ZooSV1,ZooDV1)p0.5"
@@ -244,7 +257,8 @@ def test_an_attack_with_every_recipe_option_trains_and_resumes(tmp_path, zoo_roo
     out = tmp_path / "run"
     command = _tiny_attack(zoo_root, out, "attack.reward=gym_compete",
                            "ppo.loss.reward_norm=return_std", "ppo.model.obs_clip=10",
-                           "attack.shaping=victim_novelty", "attack.victim_mixture=[ZooSV1]")
+                           "ppo.model.init_std=0.2", "attack.shaping=victim_novelty",
+                           "attack.victim_mixture=[ZooSV1]")
     subprocess.run(command, cwd=REPO, check=True, capture_output=True)
     state = torch.load(out / "checkpoint.pt", weights_only=False)
     assert state["reward_norm"]["count"] > 1 and "novelty" in state["reward_shaper"]
@@ -253,6 +267,9 @@ def test_an_attack_with_every_recipe_option_trains_and_resumes(tmp_path, zoo_roo
     assert [int(float(r["frames"])) for r in rows] == [64, 128, 192]
     assert all(float(r["return_std"]) > 0 and float(r["shaping_victim_novelty"]) > 0
                for r in rows)
+    # 17 actions of std 0.2: entropy 17 * (log(0.2) + log(2 pi e) / 2) = -3.2 (std 1: +24.1)
+    entropy = 17 * (math.log(0.2) + 0.5 * math.log(2 * math.pi * math.e))
+    assert abs(float(rows[0]["entropy"]) - entropy) < 0.5
     _, meta = load_policy_checkpoint(out / "adversary.pt")
     assert meta["obs_clip"] == 10.0
 

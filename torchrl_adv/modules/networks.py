@@ -35,6 +35,7 @@ MLP_HIDDEN_SIZES = (64, 64)
 LSTM_HIDDEN_SIZES = (128, 128)
 LSTM_FORGET_BIAS = 1.0
 OBS_CLIP = 5.0  # the clip of the zoo's observation filter (Bansal et al.)
+INIT_STD = 1.0  # a fresh policy's action std: stable-baselines' logstd 0
 
 
 class RunningNormalizer(nn.Module):

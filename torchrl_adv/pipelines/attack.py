@@ -14,11 +14,14 @@ reward shaping (:mod:`~.shaping`; none by default).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+
+import torch
 
 from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.modules import AgentPolicy, make_trainable_policy_for
-from torchrl_adv.modules.networks import OBS_CLIP
+from torchrl_adv.modules.networks import INIT_STD, OBS_CLIP
 from torchrl_adv.pipelines import runs
 from torchrl_adv.pipelines.defend import OpponentMixture
 from torchrl_adv.pipelines.playing import matches
@@ -33,10 +36,10 @@ from torchrl_adv.pipelines.training.shaping import (
 
 
 def make_adversary(env_or_game, group: str, hidden_sizes=(64, 64), device="cpu",
-                   obs_clip: float = OBS_CLIP) -> AgentPolicy:
+                   obs_clip: float = OBS_CLIP, init_std: float = INIT_STD) -> AgentPolicy:
     """A fresh MLP adversary (observation normaliser clipping at ``obs_clip``, 64-64 tanh,
-    Gaussian) for ``group`` of a game (by name: its sizes from the game class) or of any TorchRL
-    env (from its specs)."""
+    Gaussian with actions' std ``init_std`` at first) for ``group`` of a game (by name: its
+    sizes from the game class) or of any TorchRL env (from its specs)."""
     if isinstance(env_or_game, str):
         game = GAMES[game_name(env_or_game)]
         obs_dim, act_dim = game.observation_dim_of(group), game.action_dim
@@ -46,6 +49,8 @@ def make_adversary(env_or_game, group: str, hidden_sizes=(64, 64), device="cpu",
     adversary = make_trainable_policy_for(obs_dim, act_dim, group, hidden_sizes=hidden_sizes,
                                           device=device, name="adversary")
     adversary.network.obs_normalizer.clip = float(obs_clip)
+    with torch.no_grad():
+        adversary.network.policy.head.logstd.fill_(math.log(init_std))
     return adversary
 
 
@@ -106,10 +111,10 @@ def setup(cfg, game: str) -> learner.Setup:
     init_from = str(cfg.init_from) if cfg.get("init_from") else None
     start = resolve_player(game, init_from, adversary_group, zoo=zoo, trainable=True,
                                    with_value=True, device=cfg.device) if init_from else None
-    obs_clip = float(cfg.ppo.model.get("obs_clip", OBS_CLIP))
+    model = cfg.ppo.model
     adversary = start.policy if start is not None else make_adversary(
-        game, adversary_group, tuple(cfg.ppo.model.hidden_sizes), device=cfg.device,
-        obs_clip=obs_clip)
+        game, adversary_group, tuple(model.hidden_sizes), device=cfg.device,
+        obs_clip=float(model.obs_clip), init_std=float(model.init_std))
     gamma = float(cfg.ppo.loss.gamma)
     opponent = (victim_collection_module(victim.policy) if shaping.uses_victim_value
                 else victim.policy.actor)

@@ -34,7 +34,7 @@ from torchrl_adv.envs import ALIASES, GAMES, LEARNER_REWARDS, BansalGame, game_n
 from torchrl_adv.envs.backends import BACKENDS
 from torchrl_adv.envs.foreign import ForeignGame
 from torchrl_adv.envs.transforms import MASK_KINDS
-from torchrl_adv.modules.networks import OBS_CLIP
+from torchrl_adv.modules.networks import INIT_STD, OBS_CLIP
 from torchrl_adv.modules.zoo import ZOO_GAMES, zoo_names
 from torchrl_adv.pipelines.training.reward_norm import REWARD_NORMS
 from torchrl_adv.pipelines.training.shaping import SHAPING_KINDS, VALUE_SCALES, ShapingConfig
@@ -212,6 +212,9 @@ class ModelSettings:
     hidden_sizes: list[int] = setting((64, 64), integer(1, each=True))  # tanh layers
     obs_clip: float = setting(OBS_CLIP, number(0, open_low=True))  # observation normaliser's
                                                                     # clip (VecNormalize: 10)
+    # the initial standard deviation of its actions (stable-baselines' 1: logstd 0; the
+    # humanoids' actions are clipped at +-0.4, the ants' at +-1)
+    init_std: float = setting(INIT_STD, number(0, open_low=True))
 
 
 @dataclasses.dataclass

@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
-from torchrl_adv.modules.networks import OBS_CLIP
+from torchrl_adv.modules.networks import INIT_STD, OBS_CLIP
 from torchrl_adv.pipelines.reports.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.reports.plotting import plt
 from torchrl_adv.pipelines.runs import RESULT, read_run_json
@@ -59,7 +59,7 @@ FINAL_COLUMNS = ("final_win_rate", "final_ci_low", "final_ci_high", "final_episo
 
 def attack_name(cfg) -> str:
     """The attack of a run's config: its reward shaping kinds, then the recipe settings it
-    changes (``gym_compete``, ``return_std``, ``obs_clip10``, ``anneal_lr``,
+    changes (``gym_compete``, ``return_std``, ``obs_clip10``, ``init_std0.2``, ``anneal_lr``,
     ``mixture(ZooSV1,ZooDV1)p0.5``), joined by ``+``; ``plain`` for none."""
     shaping = OmegaConf.select(cfg, "attack.shaping") or []
     parts = [shaping] if isinstance(shaping, str) else list(shaping)
@@ -70,6 +70,9 @@ def attack_name(cfg) -> str:
     obs_clip = OmegaConf.select(cfg, "ppo.model.obs_clip", default=OBS_CLIP)
     if obs_clip != OBS_CLIP:
         parts.append(f"obs_clip{obs_clip:g}")
+    init_std = OmegaConf.select(cfg, "ppo.model.init_std", default=INIT_STD)
+    if init_std != INIT_STD:
+        parts.append(f"init_std{init_std:g}")
     if OmegaConf.select(cfg, "ppo.optim.anneal_lr", default=False):
         parts.append("anneal_lr")
     mixture = OmegaConf.select(cfg, "attack.victim_mixture")

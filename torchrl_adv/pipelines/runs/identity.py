@@ -59,13 +59,14 @@ IDENTITY_DEFAULTS = {
     "ppo.loss.reward_norm": _PPO_DEFAULTS.loss.reward_norm,
     "ppo.loss.reward_clip": _PPO_DEFAULTS.loss.reward_clip,
     "ppo.model.obs_clip": _PPO_DEFAULTS.model.obs_clip,
+    "ppo.model.init_std": _PPO_DEFAULTS.model.init_std,
     "zoo.architecture": None,
     "mask_kind": "initialization",
 }
 """Keys that one of two identities may lack, with the value in effect where it is absent: the
 attack's settings (its reward, shaping and opponents), added after runs were made without them
 (off), and absent from a defence since it has no ``attack`` group; the PPO normalisation
-settings and ``zoo.architecture`` (saved TorchRL actors), added later too (none), and the
+settings, the fresh adversary's ``init_std`` and ``zoo.architecture`` (saved TorchRL actors), added later too (none), and the
 attack's ``mask_kind`` (an attack's config holds it since the schema is its only home). Such a
 key is compared as if it held this value."""
 
