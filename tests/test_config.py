@@ -113,3 +113,15 @@ def test_the_per_game_experiments_pick_their_game():
                              ("attack_sumo_ants", "sumo_ants")):
         cfg = composed(f"+experiment={experiment}")
         assert cfg.env.name == game and cfg.victim == cfg.env.victim, experiment
+
+
+def test_an_env_the_main_process_steps_alone_gets_every_thread():
+    """A learner's evaluations play in the main process while its two workers wait: there the
+    batch backend gets the machine (its default threads), not a worker's one thread; the
+    results are the same on any number (tests/test_backends.py: bit-identical on 1 and 2)."""
+    cfg = composed("+experiment=attack_ysnp")
+    assert cfg.env.num_workers == 2 and cfg.env.nthread is None
+    assert settings.env_options(cfg)["nthread"] == 1
+    assert settings.env_options(cfg, alone=True)["nthread"] is None
+    cfg.env.nthread = 1  # a choice of the user's is kept
+    assert settings.env_options(cfg, alone=True)["nthread"] == 1

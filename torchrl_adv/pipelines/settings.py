@@ -308,16 +308,18 @@ def env_problems(cfg) -> list[str]:
     return []
 
 
-def env_options(cfg) -> dict:
+def env_options(cfg, alone: bool = False) -> dict:
     """The env options of a Hydra config that every pipeline passes on to
     :func:`~.playing.matches.make_match_env` (beside ``env.num_envs``): ``env.backend``,
     ``env.nthread`` and the game options ``env.game``. ``env.nthread`` null gives each worker
     process its share of the machine's cores (the batch backend's default with one process,
-    one thread each with ``env.num_workers > 1``). The warp backend runs on ``env.warp_device``
-    if given, else on ``device`` (where the networks are)."""
+    one thread each with ``env.num_workers > 1``), and an env the main process steps ``alone``
+    while the workers wait (a learner's evaluations) all of it: the threads change how fast,
+    not what is played (the batch backend is bit-identical on any number). The warp backend
+    runs on ``env.warp_device`` if given, else on ``device`` (where the networks are)."""
     workers = int(cfg.env.get("num_workers", 1))
     nthread = cfg.env.get("nthread")
-    if nthread is None and workers > 1:
+    if nthread is None and workers > 1 and not alone:
         nthread = 1
     backend = str(cfg.env.get("backend", "batch"))
     warp = ({"warp_device": str(cfg.env.get("warp_device") or cfg.get("device", "cpu"))}

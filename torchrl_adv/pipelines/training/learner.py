@@ -215,7 +215,7 @@ def _train(cfg, pipeline: str, game: str, setup: Setup, run_folder: runs.Run,
     victim_group, _ = roles(game, cfg.get("victim_group"))
     evaluate = evaluator(game, victim_group, setup.learner_group, setup.evaluation,
                          episodes=ppo.eval.episodes, num_envs=num_envs, seed=seed + 1,
-                         env_kwargs=env_options)
+                         env_kwargs=settings.env_options(cfg, alone=True))
     learner_is_victim = setup.learner_group == victim_group
     logger = RunLogger(run_folder.folder, OmegaConf.to_container(cfg, resolve=True),
                        wandb_cfg=cfg.wandb, learner=setup.label, run_id=run_folder.id,
