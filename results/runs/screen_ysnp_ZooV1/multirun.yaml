@@ -124,8 +124,7 @@ hydra:
     - +experiment=attack_ysnp
     - +sweep=seeds
     - attack.shaping=victim_value
-    - ppo.optim.anneal_lr=true
-    - ppo.optim.anneal_frames=5000000
+    - ppo.model.init_std=0.2
     - env.num_envs=128
     - seed=0,1,2
     - ppo.collector.total_frames=1000000
@@ -135,7 +134,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=victim_value,env.num_envs=128,ppo.optim.anneal_lr=true,seed=0,1,2
+    override_dirname: attack.shaping=victim_value,env.num_envs=128,ppo.model.init_std=0.2,seed=0,1,2
     id: ???
     num: ???
     config_name: config
@@ -171,7 +170,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: ../wt3/conf
+    - path: ../wt5/conf
       schema: file
       provider: main
     - path: ''
@@ -184,6 +183,7 @@ hydra:
       attack: default
       ppo: default
       env: ysnp
+      settings@_global_: attack
       hydra/env: default
       hydra/callbacks: merge_attacks
       hydra/job_logging: default
@@ -194,23 +194,23 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
+seed: 0
+device: cpu
+progress: false
+resume: true
+overwrite: false
 env:
   num_envs: 128
   num_workers: 2
   backend: batch
   nthread: null
+  warp_device: null
   game:
     episode_limit: 500
   name: you_shall_not_pass
   victim_group: runner
   victim: ZooV1
   opponent: ZooO1
-pipeline: attack
-seed: 0
-device: cpu
-progress: false
-resume: true
-overwrite: false
 zoo:
   root: ../shared/agent-zoo
   cache_dir: null
@@ -220,6 +220,14 @@ wandb:
   mode: offline
   project: torchrl-adv
   entity: null
+victim: ${env.victim}
+victim_group: ${env.victim_group}
+resume_dir: null
+save_as_overwrite: false
+mask_kind: initialization
+init_from: null
+save_as: null
+pipeline: attack
 ppo:
   collector:
     total_frames: 1000000
@@ -235,8 +243,8 @@ ppo:
     reward_clip: 10.0
   optim:
     lr: 0.0003
-    anneal_lr: true
-    anneal_frames: 5000000
+    anneal_lr: false
+    anneal_frames: null
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5
@@ -245,6 +253,7 @@ ppo:
     - 64
     - 64
     obs_clip: 5.0
+    init_std: 0.2
   eval:
     every: 1000000
     episodes: 200
@@ -260,9 +269,3 @@ attack:
   novelty_anneal_frames: null
   victim_mixture: null
   victim_mixture_probability: 0.5
-victim: ${env.victim}
-victim_group: ${env.victim_group}
-resume_dir: null
-init_from: null
-save_as: null
-save_as_overwrite: false
