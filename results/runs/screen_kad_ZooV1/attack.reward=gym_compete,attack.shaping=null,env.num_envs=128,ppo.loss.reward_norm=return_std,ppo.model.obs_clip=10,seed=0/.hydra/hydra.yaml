@@ -172,7 +172,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: ../wt4/conf
+    - path: ../wt5/conf
       schema: file
       provider: main
     - path: ''

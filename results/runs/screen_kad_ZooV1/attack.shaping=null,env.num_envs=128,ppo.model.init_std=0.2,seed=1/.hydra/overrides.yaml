@@ -1,0 +1,10 @@
+- seed=1
+- +experiment=attack_kad
+- +sweep=seeds
+- attack.shaping=null
+- ppo.model.init_std=0.2
+- env.num_envs=128
+- ppo.collector.total_frames=1000000
+- progress=False
+- zoo.root=../shared/agent-zoo
+- ppo.eval.final_episodes=0
