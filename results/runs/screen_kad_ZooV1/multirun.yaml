@@ -123,10 +123,7 @@ hydra:
     task:
     - +experiment=attack_kad
     - +sweep=seeds
-    - attack.shaping=null
-    - attack.reward=gym_compete
-    - ppo.loss.reward_norm=return_std
-    - ppo.model.obs_clip=10
+    - attack.shaping=victim_novelty
     - env.num_envs=128
     - seed=0,1,2
     - ppo.collector.total_frames=1000000
@@ -136,7 +133,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.reward=gym_compete,attack.shaping=null,env.num_envs=128,ppo.loss.reward_norm=return_std,ppo.model.obs_clip=10,seed=0,1,2
+    override_dirname: attack.shaping=victim_novelty,env.num_envs=128,seed=0,1,2
     id: ???
     num: ???
     config_name: config
@@ -241,7 +238,7 @@ ppo:
     clip_value: true
     entropy_coef: 0.0
     value_coef: 0.5
-    reward_norm: return_std
+    reward_norm: none
     reward_clip: 10.0
   optim:
     lr: 0.0003
@@ -254,15 +251,15 @@ ppo:
     hidden_sizes:
     - 64
     - 64
-    obs_clip: 10.0
+    obs_clip: 5.0
     init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
     final_episodes: 0
 attack:
-  reward: gym_compete
-  shaping: null
+  reward: outcome
+  shaping: victim_novelty
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000
