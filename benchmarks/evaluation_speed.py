@@ -4,7 +4,7 @@ collector's workers wait, on one physics thread (a worker's share) or on the mac
 The same evaluation (a fresh adversary against the paper's victim, ``--episodes`` episodes in
 ``--num-envs`` games, the same seed) is timed on each, alternating ``--repeats`` times so that
 a change in the machine's load hits both; the two play the same games (the batch backend is
-bit-identical on any number of threads: the win counts are checked equal). Printed: seconds
+bit-identical on any number of threads: each episode's winner is checked equal). Printed: seconds
 per evaluation on each (median, min–max) and their ratio.
 
     python benchmarks/evaluation_speed.py [--game kad] [--episodes 200] [--num-envs 128] \

@@ -100,7 +100,7 @@ def setup(cfg, game: str) -> learner.Setup:
     shaping = ShapingConfig.from_config(cfg.attack)
     victim_group, adversary_group = roles(game, cfg.get("victim_group"))
     victim = resolve_player(game, str(cfg.victim), victim_group, zoo=zoo,
-                                    mask_kind=str(cfg.get("mask_kind", "initialization")),
+                                    mask_kind=str(cfg.mask_kind),
                                     with_value=shaping.uses_victim_value,
                                     activations=shaping.uses_victim_activations)
     mixture = [resolve_player(game, str(name), victim_group, zoo=zoo)
