@@ -241,3 +241,35 @@ def test_a_victim_whose_runs_are_not_evaluated_yet_is_in_the_victim_table(tmp_pa
     table = (out / "attack_by_victim.md").read_text()
     assert "| you_shall_not_pass | ZooV2 | plain | 1 |  |  |  |" in table
     assert "| you_shall_not_pass | ZooV1 | plain | 1 | 0.500 (1) |" in table
+
+
+def test_each_victims_picked_seed_is_published_as_its_adversary_without_replacing_another(
+        tmp_path):
+    runs = tmp_path / "runs"
+    # victim 1: two attacks; victim_value's seed 1 ends with the best training win rate
+    for folder, seed, shaping, train in [("p0", 0, None, 0.4), ("v0", 0, "victim_value", 0.5),
+                                         ("v1", 1, "victim_value", 0.8)]:
+        write_run(runs / folder, seed, shaping, [(5_013_504, 0.5)], train_win_rates=[train])
+        write_final(runs / folder, 5_013_504 + 16384, train, [train - 0.03, train + 0.03])
+        (runs / folder / "adversary.pt").write_bytes(f"weights of {folder}".encode())
+    # victim 2: its one seed was trained on after its final score, so adversary.pt is not the
+    # policy that was scored: nothing to publish yet
+    write_run(runs / "w0", 0, None, [(5_013_504, 0.5)], train_win_rates=[0.9, 0.9], victim="ZooV2")
+    write_final(runs / "w0", 5_013_504 + 16384, 0.9, [0.87, 0.93])
+    (runs / "w0" / "adversary.pt").write_bytes(b"weights of w0, trained on")
+    library = tmp_path / "policies"
+
+    out = attack_report.merge(runs, publish=library, window=1)
+    published = pd.read_csv(out / "published.csv")
+    assert published[["victim", "name", "attack", "seed", "status"]].values.tolist() == [
+        ["ZooV1", "Adv1", "victim_value", 1, "published"]]
+    adv1 = library / "you_shall_not_pass" / "Adv1.pt"
+    assert adv1.read_bytes() == b"weights of v1"
+    assert not (library / "you_shall_not_pass" / "Adv2.pt").exists()
+
+    attack_report.merge(runs, publish=library, window=1)        # again: the same file, left
+    assert pd.read_csv(out / "published.csv")["status"].tolist() == ["already published"]
+    adv1.write_bytes(b"an adversary the defence runs are built on")
+    kept = attack_report.publish_picked(attack_report.load_runs(runs, window=1)[0], library)
+    assert kept["status"].iloc[0].startswith("kept sha256:")
+    assert adv1.read_bytes() == b"an adversary the defence runs are built on"

@@ -28,7 +28,10 @@ Writes
 * ``win_rate_over_time.png``: the evaluation win rate against frames, the mean over seeds with
   its min-max band (as far as every seed has got) and each seed thin, one colour per attack,
   one panel per victim, with the victim's best Zoo opponent, Rand and Zero as horizontal lines
-  where score matrices are given.
+  where score matrices are given;
+* with ``--publish LIBRARY``, each victim's picked seed published in the policy library as
+  ``<game>/Adv<i>.pt`` for victim i (:func:`publish_picked`), and ``published.csv`` saying what
+  was published and what was left as it was.
 
     python -m torchrl_adv.pipelines.reports.attack_report results/runs/seeds_* \\
         --baselines results/score_matrix/*/matrix.csv --out results/attacks
@@ -37,6 +40,7 @@ Writes
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +48,8 @@ import pandas as pd
 from omegaconf import OmegaConf
 
 from torchrl_adv.modules.networks import INIT_STD, OBS_CLIP
+from torchrl_adv.pipelines.playing.matches import publish_policy
+from torchrl_adv.pipelines.playing.players import file_digest, library_path
 from torchrl_adv.pipelines.reports.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.reports.plotting import plt
 from torchrl_adv.pipelines.runs import RESULT, read_run_json
@@ -366,6 +372,39 @@ def victim_table_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def publish_picked(runs: pd.DataFrame, library: str | os.PathLike) -> pd.DataFrame:
+    """Publish each victim's adversary the paper's way as ``Adv<i>`` (victim ``ZooV<i>`` /
+    ``Zoo<i>``) in the policy ``library``: of its attacks' picked seeds (:func:`picked_seeds`)
+    whose final score was taken on the weights in the run's ``adversary.pt`` (at the run's last
+    frames), the one with the highest training win rate at the end. A different policy already
+    published under the name is left as it is (an earlier pick, or one that other runs are built
+    on: remove it to publish the new pick). One row per victim: the run, its digest and
+    ``status`` (``published``, ``already published`` or ``kept <digest>``)."""
+    picked = picked_seeds(runs).dropna(subset=["final_win_rate"])
+    picked = picked[picked["final_frames"] == picked["frames"]]
+    rows = []
+    for (game, victim), choices in picked.groupby(["game", "victim"]):
+        index = re.search(r"(\d+)$", victim)
+        best = choices.sort_values(["end_train_win_rate", "final_win_rate"]).iloc[-1]
+        adversary = Path(best["path"]) / "adversary.pt"
+        if index is None or not adversary.is_file():
+            continue
+        name = f"Adv{int(index.group(1))}"
+        target = library_path(game, name, library)
+        there = file_digest(target) if target.is_file() else None
+        digest = file_digest(adversary)
+        try:
+            publish_policy(adversary, game, name, library)
+            status = "already published" if there == digest else "published"
+        except FileExistsError:
+            status = f"kept {there}"
+        rows.append({"game": game, "victim": victim, "name": name, "attack": best["attack"],
+                     "seed": int(best["seed"]), "final_win_rate": best["final_win_rate"],
+                     "adversary": str(adversary), "digest": digest, "status": status})
+    return pd.DataFrame(rows, columns=["game", "victim", "name", "attack", "seed",
+                                       "final_win_rate", "adversary", "digest", "status"])
+
+
 def seed_mean_curve(curves: pd.DataFrame) -> pd.DataFrame:
     """Mean, min and max of one attack's evaluation win rate over its seeds, at the frames that
     every seed has evaluated (a run still in progress ends the mean where it stands)."""
@@ -442,11 +481,12 @@ def plot_win_rate_over_time(curves: pd.DataFrame, path: str | os.PathLike,
 
 def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = None,
           baselines: list[str | os.PathLike] | None = None, window: int = PICK_WINDOW,
-          control: str | None = None) -> Path:
+          control: str | None = None, publish: str | os.PathLike | None = None) -> Path:
     """Merge the runs under ``directories`` into the tables and the figure (module docstring)
     in ``out_dir`` (default: the first directory); ``baselines``: score matrices' ``matrix.csv``
     files; ``window``: the batches over which the picked seed's training win rate is taken;
-    ``control``: the attack the others are screened against."""
+    ``control``: the attack the others are screened against; ``publish``: the policy library
+    the picked seeds are published in."""
     runs, curves = load_runs(*directories, window=window)
     baselines = load_baselines(*baselines) if baselines else None
     out = Path(out_dir or directories[0])
@@ -477,6 +517,8 @@ def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = N
             screen.to_csv(out / "attack_screening.csv", index=False)
             (out / "attack_screening.md").write_text(screening_markdown(screen, control),
                                                      encoding="utf-8")
+    if publish is not None:
+        publish_picked(runs, publish).to_csv(out / "published.csv", index=False)
     return out
 
 
@@ -493,7 +535,9 @@ def main() -> None:
         "--window": {"type": int, "default": PICK_WINDOW, "help":
                      "batches over which the training win rate picks the seed (default 50)"},
         "--control": {"metavar": "ATTACK", "help": "screen every attack against this one "
-                      "(e.g. victim_value): attack_screening.md"}})
+                      "(e.g. victim_value): attack_screening.md"},
+        "--publish": {"metavar": "LIBRARY", "help": "publish each victim's picked seed there "
+                      "as <game>/Adv<i>.pt (e.g. policies): published.csv"}})
 
 
 if __name__ == "__main__":
