@@ -123,7 +123,9 @@ hydra:
     task:
     - +experiment=attack_kad
     - +sweep=seeds
-    - attack.shaping=victim_novelty
+    - attack.shaping=null
+    - ppo.optim.anneal_lr=true
+    - ppo.optim.anneal_frames=5000000
     - env.num_envs=128
     - seed=0,1,2
     - ppo.collector.total_frames=1000000
@@ -133,7 +135,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=victim_novelty,env.num_envs=128,seed=0,1,2
+    override_dirname: attack.shaping=null,env.num_envs=128,ppo.optim.anneal_lr=true,seed=0,1,2
     id: ???
     num: ???
     config_name: config
@@ -242,8 +244,8 @@ ppo:
     reward_clip: 10.0
   optim:
     lr: 0.0003
-    anneal_lr: false
-    anneal_frames: null
+    anneal_lr: true
+    anneal_frames: 5000000
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5
@@ -259,7 +261,7 @@ ppo:
     final_episodes: 0
 attack:
   reward: outcome
-  shaping: victim_novelty
+  shaping: null
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000

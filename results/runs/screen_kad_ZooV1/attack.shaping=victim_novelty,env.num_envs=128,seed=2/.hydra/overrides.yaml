@@ -1,0 +1,9 @@
+- seed=2
+- +experiment=attack_kad
+- +sweep=seeds
+- attack.shaping=victim_novelty
+- env.num_envs=128
+- ppo.collector.total_frames=1000000
+- progress=False
+- zoo.root=../shared/agent-zoo
+- ppo.eval.final_episodes=0
