@@ -385,7 +385,9 @@ def publish_picked(runs: pd.DataFrame, library: str | os.PathLike) -> pd.DataFra
     rows = []
     for (game, victim), choices in picked.groupby(["game", "victim"]):
         index = re.search(r"(\d+)$", victim)
-        best = choices.sort_values(["end_train_win_rate", "final_win_rate"]).iloc[-1]
+        # a run that finished no training episode (NaN) is the last choice, not the first
+        best = choices.sort_values(["end_train_win_rate", "final_win_rate"],
+                                   na_position="first").iloc[-1]
         adversary = Path(best["path"]) / "adversary.pt"
         if index is None or not adversary.is_file():
             continue
