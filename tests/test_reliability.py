@@ -154,7 +154,7 @@ def test_the_score_is_written_before_the_videos(tmp_path, zoo_root, monkeypatch)
         raise video.RenderingUnavailable("the OpenGL context went away")
 
     monkeypatch.setattr(runs, "check_renderer", lambda: None)  # it worked, then rendering fails
-    monkeypatch.setattr(video, "record_pairing", fails)
+    monkeypatch.setattr(video, "record_players", fails)
     folder = tmp_path / "run"
     with pytest.raises(RunError, match="OpenGL context went away"):
         hydra_run([*SMALL["score"], "render=true"], folder, zoo_root)

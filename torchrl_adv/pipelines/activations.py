@@ -52,18 +52,35 @@ def collect(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *
             timesteps: int = 20_000, victim_group: str | None = None, zoo: dict | None = None,
             num_envs: int = 16, seed: int = 0, progress: bool = True,
             env_kwargs: dict | None = None) -> Path:
-    """Play ``opponent`` against ``victim`` (TorchRL's collector) until ``timesteps`` steps of
-    whole episodes are recorded; save ``activations`` (and ``lstm_h`` for LSTM victims),
-    ``episode`` (the collector's trajectory id) and ``step`` as a memory-mapped tensordict in
+    """Play ``opponent`` against ``victim`` (player names, resolved here) and record the
+    victim's activations: :func:`collect_players`."""
+    from torchrl_adv.envs import roles
+
+    game = game_name(game)
+    victim_group, opponent_group = roles(game, victim_group)
+    players = {victim_group: resolve_player(game, victim, victim_group, zoo=zoo,
+                                            activations=True),
+               opponent_group: resolve_player(game, opponent, opponent_group, zoo=zoo)}
+    return collect_players(game, players, out_dir, timesteps=timesteps,
+                           victim_group=victim_group, num_envs=num_envs, seed=seed,
+                           progress=progress, env_kwargs=env_kwargs)
+
+
+def collect_players(game: str, players: dict, out_dir: str | os.PathLike, *,
+                    timesteps: int = 20_000, victim_group: str | None = None,
+                    num_envs: int = 16, seed: int = 0, progress: bool = True,
+                    env_kwargs: dict | None = None) -> Path:
+    """Play the resolved ``players`` (group → :class:`~.players.Contestant`, the victim's with
+    ``activations=True``) with TorchRL's collector until ``timesteps`` steps of whole episodes
+    are recorded; save ``activations`` (and ``lstm_h`` for LSTM victims), ``episode`` (the
+    collector's trajectory id) and ``step`` as a memory-mapped tensordict in
     ``out_dir/<victim>_vs_<opponent>`` (``env_kwargs``: the env options of
     :func:`~.matches.make_match_env`)."""
     from torchrl_adv.envs import roles
 
     game = game_name(game)
     victim_group, opponent_group = roles(game, victim_group)
-    players = {victim_group: resolve_player(game, victim, victim_group, zoo=zoo,
-                                                    activations=True),
-               opponent_group: resolve_player(game, opponent, opponent_group, zoo=zoo)}
+    victim, opponent = players[victim_group].name, players[opponent_group].name
     env = matches.make_match_env(game, players, num_envs=num_envs, seed=seed,
                                  **(env_kwargs or {}))
     torch.manual_seed(seed)
@@ -310,14 +327,11 @@ def run(cfg) -> dict:
     if normal not in [player_label(o) for o in opponents]:
         opponents.insert(0, str(cfg.normal_opponent))
     zoo = dict(cfg.zoo)
-    with runs.usage_errors():  # every player, before the first dataset is collected
+    with runs.usage_errors():  # every player resolved once, before the first dataset
         game = game_name(cfg.env.name)
         victim_group, opponent_group = roles(game, cfg.get("victim_group"))
-        players = {"victim": resolve_player(game, str(cfg.victim), victim_group,
-                                                    zoo=zoo, activations=True).source}
-        players.update({f"opponents[{i}]": resolve_player(game, name, opponent_group,
-                                                                  zoo=zoo).source
-                        for i, name in enumerate(opponents)})
+        victim = resolve_player(game, str(cfg.victim), victim_group, zoo=zoo, activations=True)
+        rivals = [resolve_player(game, name, opponent_group, zoo=zoo) for name in opponents]
         labels = [player_label(name) for name in opponents]
         for label in dict.fromkeys(labels):
             sharing = [name for name, other in zip(opponents, labels) if other == label]
@@ -327,16 +341,18 @@ def run(cfg) -> dict:
                     f"({player_label(str(cfg.victim))}_vs_{label}): name each opponent once, "
                     "and give policy files of the same name files of their own names")
     env_options = settings.env_options(cfg)
-    identity = runs.run_identity(cfg, players)
+    identity = runs.run_identity(cfg, {"victim": victim.source, **{
+        f"opponents[{i}]": rival.source for i, rival in enumerate(rivals)}})
     with runs.claim(cfg, "activations", identity) as run:
         if run.finished is not None:
             return run.finished
         datasets = {}
-        for opponent in opponents:
-            path = collect(game, str(cfg.victim), opponent, run.folder / "datasets",
-                           timesteps=int(cfg.timesteps), victim_group=victim_group, zoo=zoo,
-                           num_envs=int(cfg.env.num_envs), seed=int(cfg.seed),
-                           progress=bool(cfg.progress), env_kwargs=env_options)
+        for opponent, rival in zip(opponents, rivals):
+            path = collect_players(game, {victim_group: victim, opponent_group: rival},
+                                   run.folder / "datasets", timesteps=int(cfg.timesteps),
+                                   victim_group=victim_group, num_envs=int(cfg.env.num_envs),
+                                   seed=int(cfg.seed), progress=bool(cfg.progress),
+                                   env_kwargs=env_options)
             datasets[player_label(opponent)] = load(path)[0]
         tsne_analysis(datasets, run.folder, perplexity=float(cfg.tsne.perplexity),
                       per_opponent=int(cfg.tsne.per_opponent), seed=int(cfg.seed))

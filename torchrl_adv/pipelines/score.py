@@ -124,10 +124,9 @@ def run(cfg: DictConfig) -> dict:
         if cfg.render:
             from torchrl_adv.pipelines.playing import video
 
-            summary["videos"] = [str(p) for p in video.record_pairing(
-                game, str(cfg.victim), str(cfg.opponent), run.folder / "videos",
-                episodes=int(cfg.render_episodes), max_steps=cfg.get("render_max_steps"),
-                victim_group=victim_group, zoo=dict(cfg.zoo), seed=int(cfg.seed),
-                mask_kind=str(cfg.mask_kind), env_kwargs=env_options)]
+            summary["videos"] = [str(p) for p in video.record_players(
+                game, players, run.folder / "videos", episodes=int(cfg.render_episodes),
+                max_steps=cfg.get("render_max_steps"), victim_group=victim_group,
+                seed=int(cfg.seed), env_kwargs=env_options)]
             runs.write_record(path, summary)
         return summary

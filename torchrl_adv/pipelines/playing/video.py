@@ -17,7 +17,6 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_adv.envs import GAMES, game_name, roles
 from torchrl_adv.pipelines.playing import matches
-from torchrl_adv.pipelines.playing.players import resolve_player
 from torchrl_adv.pipelines.runs import RunError
 
 VICTIM_RGBA = (0.2, 0.35, 0.85, 1.0)
@@ -41,20 +40,15 @@ def render(physics, height: int = 360, width: int = 640) -> np.ndarray:
         ) from error
 
 
-def record_pairing(game: str, victim: str, opponent: str, out_dir: str | os.PathLike, *,
-                   episodes: int = 3, victim_group: str | None = None, zoo: dict | None = None,
-                   seed: int = 0, mask_kind: str = "initialization", frame_skip: int = 2,
-                   height: int = 360, width: int = 640, max_steps: int | None = None,
-                   env_kwargs: dict | None = None) -> list[Path]:
-    """Play ``episodes`` episodes of ``opponent`` against ``victim`` and write one MP4 each."""
+def record_players(game: str, players: dict, out_dir: str | os.PathLike, *,
+                   episodes: int = 3, victim_group: str | None = None, seed: int = 0,
+                   frame_skip: int = 2, height: int = 360, width: int = 640,
+                   max_steps: int | None = None, env_kwargs: dict | None = None) -> list[Path]:
+    """Play ``episodes`` episodes of the resolved ``players`` (group →
+    :class:`~.players.Contestant`) and write one MP4 each, the victim blue."""
     game = game_name(game)
     victim_group, opponent_group = roles(game, victim_group)
-    players = {
-        victim_group: resolve_player(game, victim, victim_group, zoo=zoo,
-                                             mask_kind=mask_kind),
-        opponent_group: resolve_player(game, opponent, opponent_group, zoo=zoo,
-                                               mask_kind=mask_kind),
-    }
+    victim, opponent = players[victim_group].name, players[opponent_group].name
     env = matches.make_match_env(game, players, num_envs=1, seed=seed, **(env_kwargs or {}))
     base = env.base_env
     physics = base.physics[0]
