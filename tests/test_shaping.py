@@ -132,7 +132,7 @@ def test_raw_value_scale_uses_the_denormalised_value(zoo, episode_observations):
     victim = make_policy(game, name, group, with_value=True, **zoo)
     observations = episode_observations[game]
     data = two_step_batch(victim, adversary_group, observations, "running")
-    raw = ShapingConfig(kinds=("victim_value",), coef=0.01, value_scale="raw")
+    raw = ShapingConfig(kinds=("victim_value",), shaping_coef=0.01, shaping_value="raw")
 
     shape_rewards(data, raw, adversary_group=adversary_group, gamma=GAMMA, frames=0,
                   victim=victim)
@@ -220,7 +220,7 @@ def test_victim_is_bit_identical_after_training_with_shaping(zoo):
 
 
 def test_dense_reward_is_annealed_linearly_from_one_to_zero():
-    anneal = ShapingConfig(kinds=("dense_anneal",), anneal_frames=1000, dense_scale=10.0)
+    anneal = ShapingConfig(kinds=("dense_anneal",), dense_anneal_frames=1000, dense_scale=10.0)
     assert [dense_anneal_weight(f, 1000) for f in (0, 250, 500, 1000, 1500)] == [
         1.0, 0.75, 0.5, 0.0, 0.0]
     outcome = torch.tensor([[[0.0], [0.0], [1.0]]])
@@ -236,13 +236,16 @@ def test_dense_reward_is_annealed_linearly_from_one_to_zero():
 def test_shaping_config_from_the_attack_config():
     assert ShapingConfig.from_config({}).kinds == ()
     config = ShapingConfig.from_config({"shaping": "victim_value", "shaping_coef": 0.5})
-    assert config.kinds == ("victim_value",) and config.coef == 0.5 and config.uses_victim_value
+    assert config.kinds == ("victim_value",) and config.shaping_coef == 0.5
+    assert config.uses_victim_value
     config = ShapingConfig.from_config({"shaping": ["victim_value", "dense_anneal"],
                                         "dense_anneal_frames": 2_000_000, "dense_scale": 100})
     assert config.kinds == ("victim_value", "dense_anneal")
-    assert (config.anneal_frames, config.dense_scale) == (2_000_000, 100.0)
-    with pytest.raises(ValueError, match="unknown reward shaping 'curiosity'"):
+    assert (config.dense_anneal_frames, config.dense_scale) == (2_000_000, 100.0)
+    with pytest.raises(ValueError, match="attack.shaping must be one of victim_value"):
         ShapingConfig.from_config({"shaping": "curiosity"})
+    with pytest.raises(ValueError, match=r"attack.dense_scale must be a number > 0, got 0"):
+        ShapingConfig(kinds="dense_anneal", dense_scale=0)
 
 
 def test_victim_value_shaping_needs_the_collected_value_state(zoo, episode_observations):

@@ -246,7 +246,7 @@ class PPOConfig:
 
 
 # ---- the attack group ---------------------------------------------------------------------------
-_SHAPING = ShapingConfig()
+_SHAPING = {field.name: field.default for field in dataclasses.fields(ShapingConfig)}
 
 
 @dataclasses.dataclass
@@ -262,12 +262,12 @@ class AttackSettings:
 
     reward: str = setting("outcome", choice(*LEARNER_REWARDS))
     shaping: Any = setting(None, choice(*SHAPING_KINDS, optional=True, each_or_one=True))
-    shaping_coef: float = setting(_SHAPING.coef, number())  # victim_value: F's coefficient
-    shaping_value: str = setting(_SHAPING.value_scale, choice(*VALUE_SCALES))
-    dense_anneal_frames: int = setting(_SHAPING.anneal_frames, integer(1))
-    dense_scale: float = setting(_SHAPING.dense_scale, number(0, open_low=True))
-    novelty_coef: float = setting(_SHAPING.novelty_coef, number(0))  # victim_novelty's weight
-    novelty_anneal_frames: Any = setting(_SHAPING.novelty_anneal_frames,
+    shaping_coef: float = setting(_SHAPING["shaping_coef"], number())  # victim_value's F's coef
+    shaping_value: str = setting(_SHAPING["shaping_value"], choice(*VALUE_SCALES))
+    dense_anneal_frames: int = setting(_SHAPING["dense_anneal_frames"], integer(1))
+    dense_scale: float = setting(_SHAPING["dense_scale"], number(0, open_low=True))
+    novelty_coef: float = setting(_SHAPING["novelty_coef"], number(0))  # victim_novelty's weight
+    novelty_anneal_frames: Any = setting(_SHAPING["novelty_anneal_frames"],
                                          integer(1, optional=True))  # null: constant
     # harder victims: per episode, with victim_mixture_probability, one of these (each as
     # likely) plays the victim's part instead of the victim (the AdvS1 finding as a recipe)

@@ -15,7 +15,7 @@ collector returns it); :func:`shape_rewards` adds the selected terms to
   the return filter, ``(V - mean_R) / std_R``, the victim's value in units of the spread of its
   training returns (YSNP ZooV1: about -0.6 at the start of an episode, +1.3 over its last steps
   in one it wins, -4 in one it loses; the raw value is ``552 + 290 *`` that), so ``coef = 1``
-  weighs it like the +-1 outcome reward. ``value_scale="raw"`` uses the de-normalised value.
+  weighs it like the +-1 outcome reward. ``shaping_value="raw"`` uses the de-normalised value.
   For LSTM victims the value depends on the value LSTM's state, which is part of the
   adversary's environment: the victim runs its value branch during collection
   (:func:`victim_collection_module`, with the primers of a victim built ``with_value=True``), so
@@ -61,29 +61,28 @@ VALUE_SCALES = ("normalized", "raw")
 
 @dataclasses.dataclass
 class ShapingConfig:
-    """Which shaping terms the attack adds, and their settings (none by default)."""
+    """Which shaping terms the attack adds (``kinds``: the config's ``attack.shaping``; none by
+    default), and their settings, each named as its ``attack.<key>`` (the defaults are these;
+    the ranges are :class:`~torchrl_adv.pipelines.settings.AttackSettings`', checked here)."""
 
     kinds: tuple[str, ...] = ()
-    coef: float = 1.0                  # victim_value: F = coef * (gamma Phi(s') - Phi(s))
-    value_scale: str = "normalized"    # victim_value: the victim's value before/after its filter
-    anneal_frames: int = 5_000_000     # dense_anneal: frames over which alpha goes from 1 to 0
-    dense_scale: float = 1000.0        # dense_anneal: the dense reward is divided by this
-    novelty_coef: float = 0.1          # victim_novelty: the weight of e / std(e)
+    shaping_coef: float = 1.0           # victim_value: F = coef * (gamma Phi(s') - Phi(s))
+    shaping_value: str = "normalized"   # victim_value: the victim's value before/after its filter
+    dense_anneal_frames: int = 5_000_000  # dense_anneal: frames over which alpha goes 1 -> 0
+    dense_scale: float = 1000.0         # dense_anneal: the dense reward is divided by this
+    novelty_coef: float = 0.1           # victim_novelty: the weight of e / std(e)
     novelty_anneal_frames: int | None = None  # victim_novelty: fade-out frames (None: constant)
 
     def __post_init__(self):
-        self.kinds = tuple(self.kinds)
-        unknown = [kind for kind in self.kinds if kind not in SHAPING_KINDS]
-        if unknown:
-            raise ValueError(f"unknown reward shaping {', '.join(map(repr, unknown))}; "
-                             f"choose from {', '.join(SHAPING_KINDS)}")
-        if self.value_scale not in VALUE_SCALES:
-            raise ValueError(f"unknown shaping value scale {self.value_scale!r}; "
-                             f"choose from {', '.join(VALUE_SCALES)}")
-        if self.anneal_frames <= 0 or self.dense_scale <= 0:
-            raise ValueError("anneal_frames and dense_scale must be positive")
-        if self.novelty_anneal_frames is not None and self.novelty_anneal_frames <= 0:
-            raise ValueError("novelty_anneal_frames must be positive (or None: no fade-out)")
+        from torchrl_adv.pipelines.settings import AttackSettings, allowed_values
+
+        self.kinds = (self.kinds,) if isinstance(self.kinds, str) else tuple(self.kinds)
+        allowed = allowed_values(AttackSettings)
+        values = {"shaping": list(self.kinds) or None, **{
+            field.name: getattr(self, field.name) for field in dataclasses.fields(self)[1:]}}
+        for key, value in values.items():
+            if not allowed[key].accepts(value):
+                raise ValueError(f"attack.{key} must be {allowed[key].describe()}, got {value!r}")
 
     @property
     def uses_victim_value(self) -> bool:
@@ -95,20 +94,12 @@ class ShapingConfig:
 
     @classmethod
     def from_config(cls, attack_cfg) -> ShapingConfig:
-        """From the attack config: ``shaping`` (null, a kind or a list of kinds),
-        ``shaping_coef``, ``shaping_value``, ``dense_anneal_frames``, ``dense_scale``,
-        ``novelty_coef``, ``novelty_anneal_frames``."""
+        """From the attack config: ``shaping`` (null, a kind or a list of kinds) and the
+        settings of the same names as this class's fields."""
         cfg = dict(attack_cfg)
-        kinds = cfg.get("shaping") or ()
-        kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
-        defaults = cls()
-        novelty_frames = cfg.get("novelty_anneal_frames", defaults.novelty_anneal_frames)
-        return cls(kinds=kinds, coef=float(cfg.get("shaping_coef", defaults.coef)),
-                   value_scale=str(cfg.get("shaping_value", defaults.value_scale)),
-                   anneal_frames=int(cfg.get("dense_anneal_frames", defaults.anneal_frames)),
-                   dense_scale=float(cfg.get("dense_scale", defaults.dense_scale)),
-                   novelty_coef=float(cfg.get("novelty_coef", defaults.novelty_coef)),
-                   novelty_anneal_frames=None if novelty_frames is None else int(novelty_frames))
+        names = [field.name for field in dataclasses.fields(cls)[1:]]
+        return cls(kinds=cfg.get("shaping") or (),
+                   **{name: cfg[name] for name in names if name in cfg})
 
 
 # ---- the victim's value -------------------------------------------------------------------------
@@ -308,7 +299,8 @@ def shape_rewards(data: TensorDictBase, shaping: ShapingConfig, *, adversary_gro
             if victim is None:
                 raise ValueError("victim-value shaping needs the victim")
             term = victim_value_shaping(data, victim, adversary_group, gamma=gamma,
-                                        coef=shaping.coef, value_scale=shaping.value_scale)
+                                        coef=shaping.shaping_coef,
+                                        value_scale=shaping.shaping_value)
         elif kind == "victim_novelty":
             if victim is None or novelty is None:
                 raise ValueError("victim-novelty shaping needs the victim and its VictimNovelty")
@@ -317,7 +309,7 @@ def shape_rewards(data: TensorDictBase, shaping: ShapingConfig, *, adversary_gro
                                           anneal_frames=shaping.novelty_anneal_frames)
         else:
             term = annealed_dense_reward(data, adversary_group, frames=frames,
-                                         anneal_frames=shaping.anneal_frames,
+                                         anneal_frames=shaping.dense_anneal_frames,
                                          dense_scale=shaping.dense_scale)
         reward_key = ("next", adversary_group, "reward")
         data.set(reward_key, data.get(reward_key) + term.to(data.get(reward_key).dtype))
