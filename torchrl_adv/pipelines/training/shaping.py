@@ -78,8 +78,8 @@ class ShapingConfig:
 
         self.kinds = (self.kinds,) if isinstance(self.kinds, str) else tuple(self.kinds)
         allowed = allowed_values(AttackSettings)
-        values = {"shaping": list(self.kinds) or None, **{
-            field.name: getattr(self, field.name) for field in dataclasses.fields(self)[1:]}}
+        values = {"shaping": list(self.kinds) or None,
+                  **{name: getattr(self, name) for name in self.setting_names()}}
         for key, value in values.items():
             if not allowed[key].accepts(value):
                 raise ValueError(f"attack.{key} must be {allowed[key].describe()}, got {value!r}")
@@ -93,13 +93,17 @@ class ShapingConfig:
         return "victim_novelty" in self.kinds
 
     @classmethod
+    def setting_names(cls) -> list[str]:
+        """The fields named as their ``attack.<key>`` (all but ``kinds``)."""
+        return [field.name for field in dataclasses.fields(cls) if field.name != "kinds"]
+
+    @classmethod
     def from_config(cls, attack_cfg) -> ShapingConfig:
         """From the attack config: ``shaping`` (null, a kind or a list of kinds) and the
         settings of the same names as this class's fields."""
         cfg = dict(attack_cfg)
-        names = [field.name for field in dataclasses.fields(cls)[1:]]
         return cls(kinds=cfg.get("shaping") or (),
-                   **{name: cfg[name] for name in names if name in cfg})
+                   **{name: cfg[name] for name in cls.setting_names() if name in cfg})
 
 
 # ---- the victim's value -------------------------------------------------------------------------
