@@ -224,6 +224,20 @@ def test_two_policies_with_one_name_are_two_cells_and_one_policy_is_one(tmp_path
     assert cells.loc["Zero", "episodes"] == 4
 
 
+def test_scores_of_different_game_settings_are_not_merged_into_one_matrix(tmp_path):
+    for i, mask_kind in enumerate(("initialization", "initialization", "zeros")):
+        write_score(tmp_path / str(i), "ZooMV1", "Zero", 1)
+        score = json.loads((tmp_path / str(i) / "score.json").read_text())
+        score["config"] = {"mask_kind": mask_kind, "deterministic": False,
+                           "env": {"name": "you_shall_not_pass", "game": {"episode_limit": 500}}}
+        (tmp_path / str(i) / "score.json").write_text(json.dumps(score))
+    with pytest.raises(ValueError, match=r"different mask_kind .*'initialization' in .*0/score"
+                                         r".*'zeros' in .*2/score.json"):
+        load_scores(tmp_path)
+    shutil.rmtree(tmp_path / "2")
+    assert pooled(load_scores(tmp_path)).loc[0, "episodes"] == 8
+
+
 @pytest.fixture(scope="module")
 def scored_matrix(tmp_path_factory, zoo_root):
     """A finished matrix sweep: ZooV1 against Zero and Rand, 2 episodes each."""

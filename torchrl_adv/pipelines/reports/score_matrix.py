@@ -10,7 +10,8 @@ opponent, the maximal cell of each row outlined in red, like Figure 4), ``outcom
 (win / tie / loss of every pairing, like Figure A.2) and ``matrix.md`` (the heatmap as a
 Markdown table with 95% intervals, to paste into a report) next to the runs. A cell is a pair
 of players, a policy file by its sha256: a pairing scored more than once (several folders) is
-pooled, its counts added up, and two policies that share a name (``Adv1``) are two cells.
+pooled, its counts added up, and two policies that share a name (``Adv1``) are two cells;
+scores made under different game settings (:data:`CONDITIONS`) are refused.
 """
 
 from __future__ import annotations
@@ -54,19 +55,53 @@ def distinct_labels(names: dict[str, set[str]]) -> dict[str, str]:
             for identity, label in labels.items()}
 
 
+CONDITIONS = ("env.name", "victim_group", "mask_kind", "deterministic", "env.game")
+"""The settings of a score that change the game played (a matrix holds one of each)."""
+_UNRECORDED = object()
+
+
+def score_conditions(score: dict) -> dict:
+    """The :data:`CONDITIONS` a score was made under, as its recorded config says (a key the
+    config lacks, as in scores made before it was recorded, is left out)."""
+    config, conditions = score.get("config") or {}, {}
+    for key in CONDITIONS:
+        value = config
+        for part in key.split("."):
+            value = value.get(part, _UNRECORDED) if isinstance(value, dict) else _UNRECORDED
+        if value is not _UNRECORDED:
+            conditions[key] = value
+    return conditions
+
+
+def check_same_conditions(scores: list[tuple[str, dict]]) -> None:
+    """Refuse scores (path, conditions) made under different :data:`CONDITIONS`: pooled or
+    set side by side in one matrix, their rates would compare different games."""
+    first = {}
+    for path, conditions in scores:
+        for key, value in conditions.items():
+            seen = first.setdefault(key, (value, path))
+            if seen[0] != value:
+                raise ValueError(
+                    f"scores made under different {key} cannot be merged into one matrix: "
+                    f"{key}={seen[0]!r} in {seen[1]}, {key}={value!r} in {path}. Merge each "
+                    "setting's scores on their own (one folder each)")
+
+
 def load_scores(*directories: str | os.PathLike) -> pd.DataFrame:
     """One row per ``score.json`` found under the directories; a cell is a pair of players
     (``victim_id``, ``opponent_id``: :func:`score_player`), labelled by
-    :func:`distinct_labels`."""
-    rows = []
+    :func:`distinct_labels`; scores made under different :data:`CONDITIONS` are refused."""
+    rows, conditions = [], []
     for directory in directories:
         for path in sorted(Path(directory).rglob(SCORE)):
             score = read_run_json(path)
+            conditions.append((str(path), score_conditions(score)))
             rows.append({key: score[key] for key in COLUMNS} | {
                 "victim_id": score_player(score, "victim"),
                 "opponent_id": score_player(score, "opponent"), "path": str(path)})
     if not rows:
         raise FileNotFoundError(f"no {SCORE} under {', '.join(map(str, directories))}")
+    check_same_conditions(conditions)
     frame = pd.DataFrame(rows)
     names = defaultdict(set)
     for role in ("victim", "opponent"):
