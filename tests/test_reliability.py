@@ -614,6 +614,12 @@ def test_a_policy_is_refused_for_a_seat_it_was_not_trained_for(tmp_path, zoo, zo
     blocker = REPO / "policies" / "you_shall_not_pass" / "Adv1.pt"
     with pytest.raises(ValueError, match="trained for you_shall_not_pass, not run_to_goal"):
         resolve_player("rtg_humans", str(blocker), "player_1", zoo=zoo)
+    # The refusal lists every player of the seat: masked zoo names and the library's too.
+    library = {**zoo, "library": str(REPO / "policies")}
+    with pytest.raises(ValueError, match=r"Adv1.pt cannot play the runner of you_shall_not_pass"
+                                         r".*\(players of the runner: ZooV1, ZooMV1, Rand, Zero, "
+                                         r"ZooDV1, ZooSV1, or a policy trained as the runner\)"):
+        resolve_player("ysnp", "Adv1", "runner", zoo=library)
     # Sumo's seats are one role: the zoo plays both with one file, and so may a trained player.
     sumo = REPO / "policies" / "sumo_humans" / "Adv1.pt"
     assert load_policy_checkpoint(sumo)[1]["group"] == "player_1"

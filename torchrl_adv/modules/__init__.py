@@ -18,6 +18,7 @@ from torchrl_adv.modules.networks import (
 from torchrl_adv.modules.policies import (
     BASELINE_NAMES,
     AgentPolicy,
+    SeatMismatchError,
     load_zoo_network,
     make_policy,
     make_trainable_policy,
@@ -46,6 +47,7 @@ __all__ = [
     "MlpPolicyNetwork",
     "PolicyCheckpointError",
     "RunningNormalizer",
+    "SeatMismatchError",
     "ZooDownloadError",
     "ZooFileError",
     "atomic_save",

@@ -428,6 +428,16 @@ def role_mismatch(meta: dict, game: str, group: str) -> str | None:
     return None
 
 
+class SeatMismatchError(ValueError):
+    """A trained policy asked to play a game or seat it was not trained for; the message lists
+    ``players``, the names that can play that seat."""
+
+    def __init__(self, name: str, game: str, group: str, mismatch: str, players: Sequence[str]):
+        self.name, self.game, self.group, self.mismatch = name, game, group, mismatch
+        super().__init__(f"{name} cannot play the {group} of {game}: {mismatch} (players of the "
+                         f"{group}: {', '.join(players)}, or a policy trained as the {group})")
+
+
 def _baseline_policy(game: str, name: str, group: str) -> AgentPolicy:
     spec = check_group(game, group)
     if name == "Rand":
@@ -485,10 +495,8 @@ def make_policy(game: str, name_or_path: str | os.PathLike, group: str, *,
                                          with_value or trainable, device)
         mismatch = role_mismatch(meta, game, group)
         if mismatch is not None:
-            raise ValueError(
-                f"{name} cannot play the {group} of {game}: {mismatch} (players of the "
-                f"{group}: {', '.join((*zoo_names(game, group), *BASELINE_NAMES))}, or a "
-                f"policy trained as the {group})")
+            raise SeatMismatchError(name, game, group, mismatch,
+                                    (*zoo_names(game, group), *BASELINE_NAMES))
         _set_trainable(network, trainable)
     else:
         raise ValueError(

@@ -33,6 +33,7 @@ from torchrl_adv.modules import (
     BASELINE_NAMES,
     AgentPolicy,
     PolicyCheckpointError,
+    SeatMismatchError,
     load_policy_checkpoint,
     make_policy,
     role_mismatch,
@@ -121,8 +122,13 @@ def resolve_player(game: str, name: str, group: str, *, zoo: dict | None = None,
     name = str(name)
     file = _policy_file(name, game, library)
     if file is not None:
-        return Contestant(name, make_policy(game, file, group, activations=activations, **zoo,
-                                            **policy_kwargs), file=file)
+        try:
+            policy = make_policy(game, file, group, activations=activations, **zoo,
+                                 **policy_kwargs)
+        except SeatMismatchError as error:  # list every player of the seat, the library's too
+            raise SeatMismatchError(error.name, game, group, error.mismatch,
+                                    player_names(game, group, library)) from None
+        return Contestant(name, policy, file=file)
     if os.path.isdir(name):
         raise FileNotFoundError(f"the run folder {name} holds none, or both, of "
                                 f"{', '.join(TRAINED_POLICIES)} (the {group} of {game})")
