@@ -126,14 +126,14 @@ hydra:
     - attack.shaping=null
     - env.num_envs=128
     - victim=ZooV2
-    - seed=0
+    - seed=1,2
     - ppo.collector.total_frames=5000000
     - progress=false
     - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=null,env.num_envs=128,seed=0,victim=ZooV2
+    override_dirname: attack.shaping=null,env.num_envs=128,seed=1,2,victim=ZooV2
     id: ???
     num: ???
     config_name: config
@@ -153,6 +153,7 @@ hydra:
         - env.backend
         - env.nthread
         - ppo.collector.total_frames
+        - ppo.optim.anneal_frames
         - ppo.eval.every
         - ppo.eval.episodes
         - ppo.eval.final_episodes
@@ -168,7 +169,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: ../wt2/conf
+    - path: ../wt5/conf
       schema: file
       provider: main
     - path: ''
@@ -181,6 +182,7 @@ hydra:
       attack: default
       ppo: default
       env: kad
+      settings@_global_: attack
       hydra/env: default
       hydra/callbacks: merge_attacks
       hydra/job_logging: default
@@ -191,23 +193,23 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
+seed: 0
+device: cpu
+progress: false
+resume: true
+overwrite: false
 env:
   num_envs: 128
   num_workers: 2
   backend: batch
   nthread: null
+  warp_device: null
   game:
     episode_limit: 500
   name: kick_and_defend
   victim_group: kicker
   victim: ZooV1
   opponent: ZooO1
-pipeline: attack
-seed: 0
-device: cpu
-progress: false
-resume: true
-overwrite: false
 zoo:
   root: ../shared/agent-zoo
   cache_dir: null
@@ -217,6 +219,14 @@ wandb:
   mode: offline
   project: torchrl-adv
   entity: null
+victim: ZooV2
+victim_group: ${env.victim_group}
+resume_dir: null
+save_as_overwrite: false
+mask_kind: initialization
+init_from: null
+save_as: null
+pipeline: attack
 ppo:
   collector:
     total_frames: 5000000
@@ -233,6 +243,7 @@ ppo:
   optim:
     lr: 0.0003
     anneal_lr: false
+    anneal_frames: null
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5
@@ -241,6 +252,7 @@ ppo:
     - 64
     - 64
     obs_clip: 5.0
+    init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
@@ -256,9 +268,3 @@ attack:
   novelty_anneal_frames: null
   victim_mixture: null
   victim_mixture_probability: 0.5
-victim: ZooV2
-victim_group: ${env.victim_group}
-resume_dir: null
-init_from: null
-save_as: null
-save_as_overwrite: false
