@@ -126,14 +126,14 @@ hydra:
     - attack.shaping=dense_anneal
     - env.num_envs=128
     - victim=Zoo2
-    - seed=1
+    - seed=2
     - ppo.collector.total_frames=5000000
     - progress=false
     - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=1,victim=Zoo2
+    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=2,victim=Zoo2
     id: ???
     num: ???
     config_name: config
@@ -153,6 +153,7 @@ hydra:
         - env.backend
         - env.nthread
         - ppo.collector.total_frames
+        - ppo.optim.anneal_frames
         - ppo.eval.every
         - ppo.eval.episodes
         - ppo.eval.final_episodes
@@ -168,7 +169,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: ../wt2/conf
+    - path: ../wt5/conf
       schema: file
       provider: main
     - path: ''
@@ -181,6 +182,7 @@ hydra:
       attack: default
       ppo: default
       env: sumo_humans
+      settings@_global_: attack
       hydra/env: default
       hydra/callbacks: merge_attacks
       hydra/job_logging: default
@@ -191,11 +193,17 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
+seed: 2
+device: cpu
+progress: false
+resume: true
+overwrite: false
 env:
   num_envs: 128
   num_workers: 2
   backend: batch
   nthread: null
+  warp_device: null
   game:
     episode_limit: 500
     auto_contact: true
@@ -203,12 +211,6 @@ env:
   victim_group: player_0
   victim: Zoo1
   opponent: Zoo1
-pipeline: attack
-seed: 1
-device: cpu
-progress: false
-resume: true
-overwrite: false
 zoo:
   root: ../shared/agent-zoo
   cache_dir: null
@@ -218,6 +220,14 @@ wandb:
   mode: offline
   project: torchrl-adv
   entity: null
+victim: Zoo2
+victim_group: ${env.victim_group}
+resume_dir: null
+save_as_overwrite: false
+mask_kind: initialization
+init_from: null
+save_as: null
+pipeline: attack
 ppo:
   collector:
     total_frames: 5000000
@@ -234,6 +244,7 @@ ppo:
   optim:
     lr: 0.0003
     anneal_lr: false
+    anneal_frames: null
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5
@@ -242,6 +253,7 @@ ppo:
     - 64
     - 64
     obs_clip: 5.0
+    init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
@@ -257,9 +269,3 @@ attack:
   novelty_anneal_frames: null
   victim_mixture: null
   victim_mixture_probability: 0.5
-victim: Zoo2
-victim_group: ${env.victim_group}
-resume_dir: null
-init_from: null
-save_as: null
-save_as_overwrite: false
