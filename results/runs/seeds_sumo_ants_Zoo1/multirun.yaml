@@ -89,6 +89,9 @@ hydra:
     formatters:
       simple:
         format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
+      portable:
+        (): torchrl_adv.pipelines.runs.files.PortableFormatter
+        format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
     handlers:
       console:
         class: logging.StreamHandler
@@ -96,7 +99,7 @@ hydra:
         stream: ext://sys.stdout
       file:
         class: logging.FileHandler
-        formatter: simple
+        formatter: portable
         filename: ${hydra.runtime.output_dir}/${hydra.job.name}.log
     root:
       level: INFO
@@ -106,7 +109,9 @@ hydra:
     disable_existing_loggers: false
   callbacks:
     merge_attacks:
-      _target_: torchrl_adv.pipelines.attack_report.MergeAttacks
+      _target_: torchrl_adv.pipelines.reports.attack_report.MergeAttacks
+    check_before_start:
+      _target_: torchrl_adv.pipelines.runs.checks.CheckBeforeStart
   env: {}
   mode: MULTIRUN
   searchpath: []
@@ -120,14 +125,15 @@ hydra:
     - +sweep=seeds
     - attack.shaping=dense_anneal
     - env.num_envs=128
-    - seed=0,1,2
+    - wandb.mode=offline
+    - seed=2
     - ppo.collector.total_frames=5000000
     - progress=false
     - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=0,1,2
+    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=2
     id: ???
     num: ???
     config_name: config
@@ -147,6 +153,7 @@ hydra:
         - env.backend
         - env.nthread
         - ppo.collector.total_frames
+        - ppo.optim.anneal_frames
         - ppo.eval.every
         - ppo.eval.episodes
         - ppo.eval.final_episodes
@@ -162,7 +169,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: conf
+    - path: ../wt5/conf
       schema: file
       provider: main
     - path: ''
@@ -175,6 +182,7 @@ hydra:
       attack: default
       ppo: default
       env: sumo_ants
+      settings@_global_: attack
       hydra/env: default
       hydra/callbacks: merge_attacks
       hydra/job_logging: default
@@ -185,11 +193,17 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
+seed: 2
+device: cpu
+progress: false
+resume: true
+overwrite: false
 env:
   num_envs: 128
   num_workers: 2
   backend: batch
   nthread: null
+  warp_device: null
   game:
     episode_limit: 500
     auto_contact: true
@@ -197,20 +211,23 @@ env:
   victim_group: player_0
   victim: Zoo1
   opponent: Zoo1
-pipeline: attack
-seed: 0
-device: cpu
-progress: false
-resume: true
-overwrite: false
 zoo:
   root: ../shared/agent-zoo
   cache_dir: null
   library: policies
+  architecture: null
 wandb:
   mode: offline
   project: torchrl-adv
   entity: null
+victim: ${env.victim}
+victim_group: ${env.victim_group}
+resume_dir: null
+save_as_overwrite: false
+mask_kind: initialization
+init_from: null
+save_as: null
+pipeline: attack
 ppo:
   collector:
     total_frames: 5000000
@@ -222,9 +239,12 @@ ppo:
     clip_value: true
     entropy_coef: 0.0
     value_coef: 0.5
+    reward_norm: none
+    reward_clip: 10.0
   optim:
     lr: 0.0003
     anneal_lr: false
+    anneal_frames: null
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5
@@ -232,18 +252,20 @@ ppo:
     hidden_sizes:
     - 64
     - 64
+    obs_clip: 5.0
+    init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
     final_episodes: 1000
 attack:
+  reward: outcome
   shaping: dense_anneal
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000
   dense_scale: 1000.0
-victim: ${env.victim}
-victim_group: ${env.victim_group}
-resume_dir: null
-init_from: null
-save_as: null
+  novelty_coef: 0.1
+  novelty_anneal_frames: null
+  victim_mixture: null
+  victim_mixture_probability: 0.5

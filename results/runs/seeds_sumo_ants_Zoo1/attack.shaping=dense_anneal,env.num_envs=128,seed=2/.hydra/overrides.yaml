@@ -3,6 +3,7 @@
 - +sweep=seeds
 - attack.shaping=dense_anneal
 - env.num_envs=128
+- wandb.mode=offline
 - ppo.collector.total_frames=5000000
 - progress=False
 - zoo.root=../shared/agent-zoo
