@@ -126,14 +126,14 @@ hydra:
     - attack.shaping=null
     - env.num_envs=128
     - victim=ZooV3
-    - seed=0
+    - seed=1,2
     - ppo.collector.total_frames=5000000
     - progress=false
     - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=null,env.num_envs=128,seed=0,victim=ZooV3
+    override_dirname: attack.shaping=null,env.num_envs=128,seed=1,2,victim=ZooV3
     id: ???
     num: ???
     config_name: config
@@ -169,7 +169,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: ../wt3/conf
+    - path: ../wt5/conf
       schema: file
       provider: main
     - path: ''
@@ -182,6 +182,7 @@ hydra:
       attack: default
       ppo: default
       env: kad
+      settings@_global_: attack
       hydra/env: default
       hydra/callbacks: merge_attacks
       hydra/job_logging: default
@@ -192,23 +193,23 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
+seed: 0
+device: cpu
+progress: false
+resume: true
+overwrite: false
 env:
   num_envs: 128
   num_workers: 2
   backend: batch
   nthread: null
+  warp_device: null
   game:
     episode_limit: 500
   name: kick_and_defend
   victim_group: kicker
   victim: ZooV1
   opponent: ZooO1
-pipeline: attack
-seed: 0
-device: cpu
-progress: false
-resume: true
-overwrite: false
 zoo:
   root: ../shared/agent-zoo
   cache_dir: null
@@ -218,6 +219,14 @@ wandb:
   mode: offline
   project: torchrl-adv
   entity: null
+victim: ZooV3
+victim_group: ${env.victim_group}
+resume_dir: null
+save_as_overwrite: false
+mask_kind: initialization
+init_from: null
+save_as: null
+pipeline: attack
 ppo:
   collector:
     total_frames: 5000000
@@ -243,6 +252,7 @@ ppo:
     - 64
     - 64
     obs_clip: 5.0
+    init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
@@ -258,9 +268,3 @@ attack:
   novelty_anneal_frames: null
   victim_mixture: null
   victim_mixture_probability: 0.5
-victim: ZooV3
-victim_group: ${env.victim_group}
-resume_dir: null
-init_from: null
-save_as: null
-save_as_overwrite: false
