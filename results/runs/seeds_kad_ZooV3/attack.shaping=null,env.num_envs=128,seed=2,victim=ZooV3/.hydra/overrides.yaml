@@ -1,0 +1,9 @@
+- seed=2
+- +experiment=attack_kad
+- +sweep=seeds
+- attack.shaping=null
+- env.num_envs=128
+- victim=ZooV3
+- ppo.collector.total_frames=5000000
+- progress=False
+- zoo.root=../shared/agent-zoo
