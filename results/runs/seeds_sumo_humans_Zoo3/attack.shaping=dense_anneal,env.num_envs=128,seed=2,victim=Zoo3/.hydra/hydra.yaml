@@ -134,8 +134,8 @@ hydra:
     name: run
     chdir: false
     override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=2,victim=Zoo3
-    id: '1'
-    num: 1
+    id: '0'
+    num: 0
     config_name: config
     env_set: {}
     env_copy: []
