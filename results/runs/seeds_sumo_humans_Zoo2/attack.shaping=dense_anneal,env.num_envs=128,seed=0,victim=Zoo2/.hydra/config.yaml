@@ -1,8 +1,14 @@
+seed: 0
+device: cpu
+progress: false
+resume: true
+overwrite: false
 env:
   num_envs: 128
   num_workers: 2
   backend: batch
   nthread: null
+  warp_device: null
   game:
     episode_limit: 500
     auto_contact: true
@@ -10,12 +16,6 @@ env:
   victim_group: player_0
   victim: Zoo1
   opponent: Zoo1
-pipeline: attack
-seed: 0
-device: cpu
-progress: false
-resume: true
-overwrite: false
 zoo:
   root: ../shared/agent-zoo
   cache_dir: null
@@ -25,9 +25,17 @@ wandb:
   mode: offline
   project: torchrl-adv
   entity: null
+victim: Zoo2
+victim_group: ${env.victim_group}
+resume_dir: null
+save_as_overwrite: false
+mask_kind: initialization
+init_from: null
+save_as: null
+pipeline: attack
 ppo:
   collector:
-    total_frames: 5000000
+    total_frames: 20000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
@@ -41,6 +49,7 @@ ppo:
   optim:
     lr: 0.0003
     anneal_lr: false
+    anneal_frames: null
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5
@@ -49,6 +58,7 @@ ppo:
     - 64
     - 64
     obs_clip: 5.0
+    init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
@@ -64,9 +74,3 @@ attack:
   novelty_anneal_frames: null
   victim_mixture: null
   victim_mixture_probability: 0.5
-victim: Zoo2
-victim_group: ${env.victim_group}
-resume_dir: null
-init_from: null
-save_as: null
-save_as_overwrite: false

@@ -89,6 +89,9 @@ hydra:
     formatters:
       simple:
         format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
+      portable:
+        (): torchrl_adv.pipelines.runs.files.PortableFormatter
+        format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
     handlers:
       console:
         class: logging.StreamHandler
@@ -96,7 +99,7 @@ hydra:
         stream: ext://sys.stdout
       file:
         class: logging.FileHandler
-        formatter: simple
+        formatter: portable
         filename: ${hydra.runtime.output_dir}/${hydra.job.name}.log
     root:
       level: INFO
@@ -106,9 +109,9 @@ hydra:
     disable_existing_loggers: false
   callbacks:
     merge_attacks:
-      _target_: torchrl_adv.pipelines.attack_report.MergeAttacks
+      _target_: torchrl_adv.pipelines.reports.attack_report.MergeAttacks
     check_before_start:
-      _target_: torchrl_adv.pipelines.runs.CheckBeforeStart
+      _target_: torchrl_adv.pipelines.runs.checks.CheckBeforeStart
   env: {}
   mode: MULTIRUN
   searchpath: []
@@ -124,7 +127,7 @@ hydra:
     - attack.shaping=dense_anneal
     - env.num_envs=128
     - victim=Zoo2
-    - ppo.collector.total_frames=5000000
+    - ppo.collector.total_frames=20000000
     - progress=False
     - zoo.root=../shared/agent-zoo
   job:
@@ -150,6 +153,7 @@ hydra:
         - env.backend
         - env.nthread
         - ppo.collector.total_frames
+        - ppo.optim.anneal_frames
         - ppo.eval.every
         - ppo.eval.episodes
         - ppo.eval.final_episodes
@@ -165,7 +169,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: conf
+    - path: ../wt5/conf
       schema: file
       provider: main
     - path: ''
@@ -178,6 +182,7 @@ hydra:
       attack: default
       ppo: default
       env: sumo_humans
+      settings@_global_: attack
       hydra/env: default
       hydra/callbacks: merge_attacks
       hydra/job_logging: default
