@@ -126,14 +126,14 @@ hydra:
     - attack.shaping=dense_anneal
     - env.num_envs=128
     - victim=Zoo4
-    - seed=0
+    - seed=2
     - ppo.collector.total_frames=5000000
     - progress=false
     - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=0,victim=Zoo4
+    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=2,victim=Zoo4
     id: ???
     num: ???
     config_name: config
@@ -193,7 +193,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-seed: 0
+seed: 2
 device: cpu
 progress: false
 resume: true
