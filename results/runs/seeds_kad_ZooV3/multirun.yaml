@@ -126,14 +126,14 @@ hydra:
     - attack.shaping=null
     - env.num_envs=128
     - victim=ZooV3
-    - seed=1,2
-    - ppo.collector.total_frames=5000000
+    - seed=2
+    - ppo.collector.total_frames=20000000
     - progress=false
     - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=null,env.num_envs=128,seed=1,2,victim=ZooV3
+    override_dirname: attack.shaping=null,env.num_envs=128,seed=2,victim=ZooV3
     id: ???
     num: ???
     config_name: config
@@ -193,7 +193,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-seed: 0
+seed: 2
 device: cpu
 progress: false
 resume: true
@@ -229,7 +229,7 @@ save_as: null
 pipeline: attack
 ppo:
   collector:
-    total_frames: 5000000
+    total_frames: 20000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99

@@ -127,15 +127,15 @@ hydra:
     - attack.shaping=null
     - env.num_envs=128
     - victim=ZooV3
-    - ppo.collector.total_frames=5000000
+    - ppo.collector.total_frames=20000000
     - progress=False
     - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
     override_dirname: attack.shaping=null,env.num_envs=128,seed=2,victim=ZooV3
-    id: '1'
-    num: 1
+    id: '0'
+    num: 0
     config_name: config
     env_set: {}
     env_copy: []

@@ -4,6 +4,6 @@
 - attack.shaping=null
 - env.num_envs=128
 - victim=ZooV3
-- ppo.collector.total_frames=5000000
+- ppo.collector.total_frames=20000000
 - progress=False
 - zoo.root=../shared/agent-zoo
