@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 
 import pandas as pd
 import pytest
@@ -273,3 +274,29 @@ def test_each_victims_picked_seed_is_published_as_its_adversary_without_replacin
     kept = attack_report.publish_picked(attack_report.load_runs(runs, window=1)[0], library)
     assert kept["status"].iloc[0].startswith("kept sha256:")
     assert adv1.read_bytes() == b"an adversary the defence runs are built on"
+
+
+def test_a_published_pick_that_trains_on_past_its_final_keeps_its_row_in_the_ledger(tmp_path):
+    runs, library = tmp_path / "runs", tmp_path / "policies"
+    write_run(runs / "s0", 0, None, [(5_013_504, 0.5)], train_win_rates=[0.6])
+    write_final(runs / "s0", 5_013_504 + 16384, 0.6, [0.57, 0.63])
+    (runs / "s0" / "adversary.pt").write_bytes(b"weights at 5M")
+    out = attack_report.merge(runs, publish=library, window=1)
+    at_5m = pd.read_csv(out / "published.csv")
+    assert at_5m["status"].tolist() == ["published"]
+
+    # on to 20M: adversary.pt moves past the scored weights, the published file stays the 5M one
+    shutil.rmtree(runs / "s0")
+    write_run(runs / "s0", 0, None, [(5_013_504, 0.5)], train_win_rates=[0.6, 0.7])
+    write_final(runs / "s0", 5_013_504 + 16384, 0.6, [0.57, 0.63])
+    (runs / "s0" / "adversary.pt").write_bytes(b"weights at 6M")
+    attack_report.merge(runs, publish=library, window=1)
+    ledger = pd.read_csv(out / "published.csv")
+    assert ledger.drop(columns="status").equals(at_5m.drop(columns="status"))
+    assert ledger["status"].tolist() == ["already published"]
+    assert (library / "you_shall_not_pass" / "Adv1.pt").read_bytes() == b"weights at 5M"
+
+    # a library file that no longer has the ledger's digest drops the row: nothing is vouched for
+    (library / "you_shall_not_pass" / "Adv1.pt").write_bytes(b"someone else's weights")
+    attack_report.merge(runs, publish=library, window=1)
+    assert pd.read_csv(out / "published.csv").empty

@@ -372,14 +372,17 @@ def victim_table_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def publish_picked(runs: pd.DataFrame, library: str | os.PathLike) -> pd.DataFrame:
+def publish_picked(runs: pd.DataFrame, library: str | os.PathLike,
+                   earlier: pd.DataFrame | None = None) -> pd.DataFrame:
     """Publish each victim's adversary the paper's way as ``Adv<i>`` (victim ``ZooV<i>`` /
     ``Zoo<i>``) in the policy ``library``: of its attacks' picked seeds (:func:`picked_seeds`)
     whose final score was taken on the weights in the run's ``adversary.pt`` (at the run's last
     frames), the one with the highest training win rate at the end. A different policy already
     published under the name is left as it is (an earlier pick, or one that other runs are built
     on: remove it to publish the new pick). One row per victim: the run, its digest and
-    ``status`` (``published``, ``already published`` or ``kept <digest>``)."""
+    ``status`` (``published``, ``already published`` or ``kept <digest>``). ``earlier`` (the
+    last ``published.csv``) keeps its rows of victims with nothing to publish now (a pick
+    training on past its final score) while the library file still has the row's digest."""
     picked = picked_seeds(runs).dropna(subset=["final_win_rate"])
     picked = picked[picked["final_frames"] == picked["frames"]]
     rows = []
@@ -403,8 +406,15 @@ def publish_picked(runs: pd.DataFrame, library: str | os.PathLike) -> pd.DataFra
         rows.append({"game": game, "victim": victim, "name": name, "attack": best["attack"],
                      "seed": int(best["seed"]), "final_win_rate": best["final_win_rate"],
                      "adversary": str(adversary), "digest": digest, "status": status})
-    return pd.DataFrame(rows, columns=["game", "victim", "name", "attack", "seed",
-                                       "final_win_rate", "adversary", "digest", "status"])
+    decided = {(row["game"], row["victim"]) for row in rows}
+    for row in ([] if earlier is None else earlier.to_dict("records")):
+        target = library_path(row["game"], row["name"], library)
+        if ((row["game"], row["victim"]) not in decided and target.is_file()
+                and file_digest(target) == row["digest"]):
+            rows.append({**row, "status": "already published"})
+    columns = ["game", "victim", "name", "attack", "seed", "final_win_rate", "adversary",
+               "digest", "status"]
+    return pd.DataFrame(rows, columns=columns).sort_values(["game", "victim"], ignore_index=True)
 
 
 def seed_mean_curve(curves: pd.DataFrame) -> pd.DataFrame:
@@ -520,7 +530,9 @@ def merge(*directories: str | os.PathLike, out_dir: str | os.PathLike | None = N
             (out / "attack_screening.md").write_text(screening_markdown(screen, control),
                                                      encoding="utf-8")
     if publish is not None:
-        publish_picked(runs, publish).to_csv(out / "published.csv", index=False)
+        ledger = out / "published.csv"
+        earlier = pd.read_csv(ledger) if ledger.is_file() else None
+        publish_picked(runs, publish, earlier).to_csv(ledger, index=False)
     return out
 
 
