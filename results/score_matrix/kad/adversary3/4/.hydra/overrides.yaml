@@ -1,0 +1,7 @@
+- victim=ZooMV2
+- opponent=Adv3
+- +experiment=score_matrix_kad
+- episodes=1000
+- zoo.root=../shared/agent-zoo
+- progress=False
+- resume=True
