@@ -123,7 +123,7 @@ hydra:
     - hydra.mode=MULTIRUN
     task:
     - +experiment=score_matrix_kad
-    - victim=ZooV1,ZooV2,ZooV3,ZooMV1,ZooMV2,ZooMV3
+    - victim=ZooV1,ZooV2,ZooV3
     - opponent=Adv2
     - episodes=1000
     - zoo.root=../shared/agent-zoo
@@ -132,7 +132,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=score_matrix_kad,episodes=1000,opponent=Adv2,progress=false,resume=true,victim=ZooV1,ZooV2,ZooV3,ZooMV1,ZooMV2,ZooMV3,zoo.root=../shared/agent-zoo
+    override_dirname: +experiment=score_matrix_kad,episodes=1000,opponent=Adv2,progress=false,resume=true,victim=ZooV1,ZooV2,ZooV3,zoo.root=../shared/agent-zoo
     id: ???
     num: ???
     config_name: config

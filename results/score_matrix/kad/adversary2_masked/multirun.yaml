@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: results/score_matrix/kad/adversary2
+    dir: results/score_matrix/kad/adversary2_masked
     subdir: ${hydra.job.num}
   launcher:
     _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
@@ -119,22 +119,22 @@ hydra:
   output_subdir: null
   overrides:
     hydra:
-    - hydra.sweep.dir=results/score_matrix/kad/adversary2
+    - hydra.sweep.dir=results/score_matrix/kad/adversary2_masked
     - hydra.mode=MULTIRUN
     task:
-    - victim=ZooMV3
-    - opponent=Adv2
     - +experiment=score_matrix_kad
+    - victim=ZooMV1,ZooMV2,ZooMV3
+    - opponent=Adv2
     - episodes=1000
     - zoo.root=../shared/agent-zoo
-    - progress=False
-    - resume=True
+    - progress=false
+    - resume=true
   job:
     name: run
     chdir: false
-    override_dirname: +experiment=score_matrix_kad,episodes=1000,opponent=Adv2,progress=False,resume=True,victim=ZooMV3,zoo.root=../shared/agent-zoo
-    id: '5'
-    num: 5
+    override_dirname: +experiment=score_matrix_kad,episodes=1000,opponent=Adv2,progress=false,resume=true,victim=ZooMV1,ZooMV2,ZooMV3,zoo.root=../shared/agent-zoo
+    id: ???
+    num: ???
     config_name: config
     env_set: {}
     env_copy: []
@@ -157,7 +157,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: results/score_matrix/kad/adversary2/5
+    output_dir: ???
     choices:
       experiment: score_matrix_kad
       env: kad
@@ -172,3 +172,39 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
+seed: 0
+device: cpu
+progress: false
+resume: true
+overwrite: false
+env:
+  num_envs: 32
+  num_workers: 2
+  backend: batch
+  nthread: null
+  warp_device: null
+  game:
+    episode_limit: 500
+  name: kick_and_defend
+  victim_group: kicker
+  victim: ZooV1
+  opponent: ZooO1
+zoo:
+  root: ../shared/agent-zoo
+  cache_dir: null
+  library: policies
+  architecture: null
+wandb:
+  mode: offline
+  project: torchrl-adv
+  entity: null
+victim: ${env.victim}
+victim_group: ${env.victim_group}
+opponent: Adv2
+episodes: 1000
+deterministic: false
+mask_kind: initialization
+render: false
+render_episodes: 3
+render_max_steps: null
+pipeline: score

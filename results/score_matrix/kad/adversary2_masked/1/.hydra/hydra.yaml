@@ -2,7 +2,7 @@ hydra:
   run:
     dir: outputs/${pipeline}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
-    dir: results/score_matrix/kad/adversary2
+    dir: results/score_matrix/kad/adversary2_masked
     subdir: ${hydra.job.num}
   launcher:
     _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
@@ -119,7 +119,7 @@ hydra:
   output_subdir: null
   overrides:
     hydra:
-    - hydra.sweep.dir=results/score_matrix/kad/adversary2
+    - hydra.sweep.dir=results/score_matrix/kad/adversary2_masked
     - hydra.mode=MULTIRUN
     task:
     - victim=ZooMV2
@@ -133,8 +133,8 @@ hydra:
     name: run
     chdir: false
     override_dirname: +experiment=score_matrix_kad,episodes=1000,opponent=Adv2,progress=False,resume=True,victim=ZooMV2,zoo.root=../shared/agent-zoo
-    id: '4'
-    num: 4
+    id: '1'
+    num: 1
     config_name: config
     env_set: {}
     env_copy: []
@@ -157,7 +157,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: results/score_matrix/kad/adversary2/4
+    output_dir: results/score_matrix/kad/adversary2_masked/1
     choices:
       experiment: score_matrix_kad
       env: kad
