@@ -1,0 +1,8 @@
+- +experiment=activations
+- env=kad
+- victim=ZooV2
+- normal_opponent=ZooO2
+- opponents=[ZooO1,Rand,Zero,Adv2]
+- gmm.components=[5,10,20,40]
+- zoo.root=../shared/agent-zoo
+- progress=false
