@@ -124,17 +124,16 @@ hydra:
     - +experiment=attack_ysnp
     - +sweep=seeds
     - attack.shaping=victim_value
-    - ppo.model.init_std=0.2
     - env.num_envs=128
     - seed=0,1,2
-    - ppo.collector.total_frames=1000000
+    - ppo.collector.total_frames=2000000
     - progress=false
     - zoo.root=../shared/agent-zoo
     - ppo.eval.final_episodes=0
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=victim_value,env.num_envs=128,ppo.model.init_std=0.2,seed=0,1,2
+    override_dirname: attack.shaping=victim_value,env.num_envs=128,seed=0,1,2
     id: ???
     num: ???
     config_name: config
@@ -230,7 +229,7 @@ save_as: null
 pipeline: attack
 ppo:
   collector:
-    total_frames: 1000000
+    total_frames: 2000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
@@ -253,7 +252,7 @@ ppo:
     - 64
     - 64
     obs_clip: 5.0
-    init_std: 0.2
+    init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
