@@ -123,7 +123,7 @@ hydra:
     task:
     - +experiment=attack_ysnp
     - +sweep=seeds
-    - attack.shaping=victim_value
+    - attack.shaping=[victim_value,victim_novelty]
     - env.num_envs=128
     - seed=0,1,2
     - ppo.collector.total_frames=2000000
@@ -133,7 +133,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=victim_value,env.num_envs=128,seed=0,1,2
+    override_dirname: attack.shaping=[victim_value,victim_novelty],env.num_envs=128,seed=0,1,2
     id: ???
     num: ???
     config_name: config
@@ -259,7 +259,9 @@ ppo:
     final_episodes: 0
 attack:
   reward: outcome
-  shaping: victim_value
+  shaping:
+  - victim_value
+  - victim_novelty
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000

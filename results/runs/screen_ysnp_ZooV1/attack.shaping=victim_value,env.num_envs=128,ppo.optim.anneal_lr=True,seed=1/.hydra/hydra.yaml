@@ -128,7 +128,7 @@ hydra:
     - ppo.optim.anneal_lr=True
     - ppo.optim.anneal_frames=5000000
     - env.num_envs=128
-    - ppo.collector.total_frames=1000000
+    - ppo.collector.total_frames=2000000
     - progress=False
     - zoo.root=../shared/agent-zoo
     - ppo.eval.final_episodes=0
@@ -171,7 +171,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: ../wt3/conf
+    - path: ../wt5/conf
       schema: file
       provider: main
     - path: ''
@@ -184,6 +184,7 @@ hydra:
       attack: default
       ppo: default
       env: ysnp
+      settings@_global_: attack
       hydra/env: default
       hydra/callbacks: merge_attacks
       hydra/job_logging: default
