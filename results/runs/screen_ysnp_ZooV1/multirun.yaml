@@ -123,17 +123,17 @@ hydra:
     task:
     - +experiment=attack_ysnp
     - +sweep=seeds
-    - attack.shaping=[victim_value,victim_novelty]
+    - attack.shaping=victim_value
     - env.num_envs=128
-    - seed=0,1,2
-    - ppo.collector.total_frames=2000000
+    - seed=1
+    - ppo.collector.total_frames=5000000
     - progress=false
     - zoo.root=../shared/agent-zoo
     - ppo.eval.final_episodes=0
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=[victim_value,victim_novelty],env.num_envs=128,seed=0,1,2
+    override_dirname: attack.shaping=victim_value,env.num_envs=128,seed=1
     id: ???
     num: ???
     config_name: config
@@ -193,7 +193,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-seed: 0
+seed: 1
 device: cpu
 progress: false
 resume: true
@@ -229,7 +229,7 @@ save_as: null
 pipeline: attack
 ppo:
   collector:
-    total_frames: 2000000
+    total_frames: 5000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
@@ -259,9 +259,7 @@ ppo:
     final_episodes: 0
 attack:
   reward: outcome
-  shaping:
-  - victim_value
-  - victim_novelty
+  shaping: victim_value
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000

@@ -126,15 +126,16 @@ hydra:
     - +sweep=seeds
     - attack.shaping=victim_value
     - env.num_envs=128
-    - ppo.collector.total_frames=2000000
+    - ppo.collector.total_frames=5000000
     - progress=False
     - zoo.root=../shared/agent-zoo
+    - ppo.eval.final_episodes=0
   job:
     name: run
     chdir: false
     override_dirname: attack.shaping=victim_value,env.num_envs=128,seed=1
-    id: '1'
-    num: 1
+    id: '0'
+    num: 0
     config_name: config
     env_set: {}
     env_copy: []
