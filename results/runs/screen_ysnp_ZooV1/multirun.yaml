@@ -124,6 +124,8 @@ hydra:
     - +experiment=attack_ysnp
     - +sweep=seeds
     - attack.shaping=victim_value
+    - ppo.optim.anneal_lr=true
+    - ppo.optim.anneal_frames=5000000
     - env.num_envs=128
     - seed=2
     - ppo.collector.total_frames=5000000
@@ -133,7 +135,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=victim_value,env.num_envs=128,seed=2
+    override_dirname: attack.shaping=victim_value,env.num_envs=128,ppo.optim.anneal_lr=true,seed=2
     id: ???
     num: ???
     config_name: config
@@ -242,8 +244,8 @@ ppo:
     reward_clip: 10.0
   optim:
     lr: 0.0003
-    anneal_lr: false
-    anneal_frames: null
+    anneal_lr: true
+    anneal_frames: 5000000
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5
