@@ -1,20 +1,20 @@
+seed: 1
+device: cpu
+progress: false
+resume: true
+overwrite: false
 env:
   num_envs: 128
   num_workers: 2
   backend: batch
   nthread: null
+  warp_device: null
   game:
     episode_limit: 500
   name: kick_and_defend
   victim_group: kicker
   victim: ZooV1
   opponent: ZooO1
-pipeline: attack
-seed: 1
-device: cpu
-progress: false
-resume: true
-overwrite: false
 zoo:
   root: ../shared/agent-zoo
   cache_dir: null
@@ -24,9 +24,17 @@ wandb:
   mode: offline
   project: torchrl-adv
   entity: null
+victim: ${env.victim}
+victim_group: ${env.victim_group}
+resume_dir: null
+save_as_overwrite: false
+mask_kind: initialization
+init_from: null
+save_as: null
+pipeline: attack
 ppo:
   collector:
-    total_frames: 1000000
+    total_frames: 2000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
@@ -49,6 +57,7 @@ ppo:
     - 64
     - 64
     obs_clip: 5.0
+    init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
@@ -64,9 +73,3 @@ attack:
   novelty_anneal_frames: null
   victim_mixture: null
   victim_mixture_probability: 0.5
-victim: ${env.victim}
-victim_group: ${env.victim_group}
-resume_dir: null
-init_from: null
-save_as: null
-save_as_overwrite: false
