@@ -125,7 +125,7 @@ hydra:
     - +sweep=seeds
     - attack.shaping=null
     - env.num_envs=128
-    - seed=1
+    - seed=2
     - ppo.collector.total_frames=2000000
     - progress=false
     - zoo.root=../shared/agent-zoo
@@ -133,7 +133,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=null,env.num_envs=128,seed=1
+    override_dirname: attack.shaping=null,env.num_envs=128,seed=2
     id: ???
     num: ???
     config_name: config
@@ -193,7 +193,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-seed: 1
+seed: 2
 device: cpu
 progress: false
 resume: true
