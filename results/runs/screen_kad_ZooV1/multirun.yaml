@@ -124,8 +124,11 @@ hydra:
     - +experiment=attack_kad
     - +sweep=seeds
     - attack.shaping=null
+    - attack.reward=gym_compete
+    - ppo.loss.reward_norm=return_std
+    - ppo.model.obs_clip=10
     - env.num_envs=128
-    - seed=2
+    - seed=1
     - ppo.collector.total_frames=2000000
     - progress=false
     - zoo.root=../shared/agent-zoo
@@ -133,7 +136,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=null,env.num_envs=128,seed=2
+    override_dirname: attack.reward=gym_compete,attack.shaping=null,env.num_envs=128,ppo.loss.reward_norm=return_std,ppo.model.obs_clip=10,seed=1
     id: ???
     num: ???
     config_name: config
@@ -193,7 +196,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-seed: 2
+seed: 1
 device: cpu
 progress: false
 resume: true
@@ -238,7 +241,7 @@ ppo:
     clip_value: true
     entropy_coef: 0.0
     value_coef: 0.5
-    reward_norm: none
+    reward_norm: return_std
     reward_clip: 10.0
   optim:
     lr: 0.0003
@@ -251,14 +254,14 @@ ppo:
     hidden_sizes:
     - 64
     - 64
-    obs_clip: 5.0
+    obs_clip: 10.0
     init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
     final_episodes: 0
 attack:
-  reward: outcome
+  reward: gym_compete
   shaping: null
   shaping_coef: 1.0
   shaping_value: normalized

@@ -127,7 +127,7 @@ hydra:
     - attack.shaping=null
     - ppo.model.init_std=0.2
     - env.num_envs=128
-    - ppo.collector.total_frames=1000000
+    - ppo.collector.total_frames=2000000
     - progress=False
     - zoo.root=../shared/agent-zoo
     - ppo.eval.final_episodes=0
@@ -135,8 +135,8 @@ hydra:
     name: run
     chdir: false
     override_dirname: attack.shaping=null,env.num_envs=128,ppo.model.init_std=0.2,seed=2
-    id: '2'
-    num: 2
+    id: '0'
+    num: 0
     config_name: config
     env_set: {}
     env_copy: []

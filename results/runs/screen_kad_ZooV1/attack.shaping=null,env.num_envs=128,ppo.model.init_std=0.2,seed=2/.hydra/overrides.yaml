@@ -4,7 +4,7 @@
 - attack.shaping=null
 - ppo.model.init_std=0.2
 - env.num_envs=128
-- ppo.collector.total_frames=1000000
+- ppo.collector.total_frames=2000000
 - progress=False
 - zoo.root=../shared/agent-zoo
 - ppo.eval.final_episodes=0

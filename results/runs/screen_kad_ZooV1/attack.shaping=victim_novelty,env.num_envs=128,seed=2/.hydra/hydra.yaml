@@ -126,7 +126,7 @@ hydra:
     - +sweep=seeds
     - attack.shaping=victim_novelty
     - env.num_envs=128
-    - ppo.collector.total_frames=1000000
+    - ppo.collector.total_frames=2000000
     - progress=False
     - zoo.root=../shared/agent-zoo
     - ppo.eval.final_episodes=0
@@ -134,8 +134,8 @@ hydra:
     name: run
     chdir: false
     override_dirname: attack.shaping=victim_novelty,env.num_envs=128,seed=2
-    id: '2'
-    num: 2
+    id: '0'
+    num: 0
     config_name: config
     env_set: {}
     env_copy: []
