@@ -124,9 +124,8 @@ hydra:
     - +experiment=attack_kad
     - +sweep=seeds
     - attack.shaping=null
-    - attack.reward=gym_compete
-    - ppo.loss.reward_norm=return_std
-    - ppo.model.obs_clip=10
+    - ppo.optim.anneal_lr=true
+    - ppo.optim.anneal_frames=5000000
     - env.num_envs=128
     - seed=1
     - ppo.collector.total_frames=2000000
@@ -136,7 +135,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.reward=gym_compete,attack.shaping=null,env.num_envs=128,ppo.loss.reward_norm=return_std,ppo.model.obs_clip=10,seed=1
+    override_dirname: attack.shaping=null,env.num_envs=128,ppo.optim.anneal_lr=true,seed=1
     id: ???
     num: ???
     config_name: config
@@ -241,12 +240,12 @@ ppo:
     clip_value: true
     entropy_coef: 0.0
     value_coef: 0.5
-    reward_norm: return_std
+    reward_norm: none
     reward_clip: 10.0
   optim:
     lr: 0.0003
-    anneal_lr: false
-    anneal_frames: null
+    anneal_lr: true
+    anneal_frames: 5000000
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5
@@ -254,14 +253,14 @@ ppo:
     hidden_sizes:
     - 64
     - 64
-    obs_clip: 10.0
+    obs_clip: 5.0
     init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
     final_episodes: 0
 attack:
-  reward: gym_compete
+  reward: outcome
   shaping: null
   shaping_coef: 1.0
   shaping_value: normalized
