@@ -124,18 +124,16 @@ hydra:
     - +experiment=attack_kad
     - +sweep=seeds
     - attack.shaping=null
-    - ppo.optim.anneal_lr=true
-    - ppo.optim.anneal_frames=5000000
     - env.num_envs=128
-    - seed=1
-    - ppo.collector.total_frames=2000000
+    - seed=0
+    - ppo.collector.total_frames=5000000
     - progress=false
     - zoo.root=../shared/agent-zoo
     - ppo.eval.final_episodes=0
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=null,env.num_envs=128,ppo.optim.anneal_lr=true,seed=1
+    override_dirname: attack.shaping=null,env.num_envs=128,seed=0
     id: ???
     num: ???
     config_name: config
@@ -195,7 +193,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-seed: 1
+seed: 0
 device: cpu
 progress: false
 resume: true
@@ -231,7 +229,7 @@ save_as: null
 pipeline: attack
 ppo:
   collector:
-    total_frames: 2000000
+    total_frames: 5000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
@@ -244,8 +242,8 @@ ppo:
     reward_clip: 10.0
   optim:
     lr: 0.0003
-    anneal_lr: true
-    anneal_frames: 5000000
+    anneal_lr: false
+    anneal_frames: null
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5

@@ -129,7 +129,7 @@ hydra:
     - ppo.loss.reward_norm=return_std
     - ppo.model.obs_clip=10
     - env.num_envs=128
-    - ppo.collector.total_frames=1000000
+    - ppo.collector.total_frames=2000000
     - progress=False
     - zoo.root=../shared/agent-zoo
     - ppo.eval.final_episodes=0
@@ -137,8 +137,8 @@ hydra:
     name: run
     chdir: false
     override_dirname: attack.reward=gym_compete,attack.shaping=null,env.num_envs=128,ppo.loss.reward_norm=return_std,ppo.model.obs_clip=10,seed=2
-    id: '2'
-    num: 2
+    id: '0'
+    num: 0
     config_name: config
     env_set: {}
     env_copy: []

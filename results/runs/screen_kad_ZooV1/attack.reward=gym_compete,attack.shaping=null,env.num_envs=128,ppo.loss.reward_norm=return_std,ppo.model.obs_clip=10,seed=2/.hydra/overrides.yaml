@@ -6,7 +6,7 @@
 - ppo.loss.reward_norm=return_std
 - ppo.model.obs_clip=10
 - env.num_envs=128
-- ppo.collector.total_frames=1000000
+- ppo.collector.total_frames=2000000
 - progress=False
 - zoo.root=../shared/agent-zoo
 - ppo.eval.final_episodes=0

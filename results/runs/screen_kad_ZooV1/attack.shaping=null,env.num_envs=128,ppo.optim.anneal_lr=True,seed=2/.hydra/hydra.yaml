@@ -128,7 +128,7 @@ hydra:
     - ppo.optim.anneal_lr=True
     - ppo.optim.anneal_frames=5000000
     - env.num_envs=128
-    - ppo.collector.total_frames=1000000
+    - ppo.collector.total_frames=2000000
     - progress=False
     - zoo.root=../shared/agent-zoo
     - ppo.eval.final_episodes=0
@@ -136,8 +136,8 @@ hydra:
     name: run
     chdir: false
     override_dirname: attack.shaping=null,env.num_envs=128,ppo.optim.anneal_lr=True,seed=2
-    id: '2'
-    num: 2
+    id: '0'
+    num: 0
     config_name: config
     env_set: {}
     env_copy: []

@@ -5,7 +5,7 @@
 - ppo.optim.anneal_lr=True
 - ppo.optim.anneal_frames=5000000
 - env.num_envs=128
-- ppo.collector.total_frames=1000000
+- ppo.collector.total_frames=2000000
 - progress=False
 - zoo.root=../shared/agent-zoo
 - ppo.eval.final_episodes=0
