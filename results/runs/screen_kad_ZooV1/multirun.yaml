@@ -123,9 +123,9 @@ hydra:
     task:
     - +experiment=attack_kad
     - +sweep=seeds
-    - attack.shaping=victim_novelty
+    - attack.shaping=null
     - env.num_envs=128
-    - seed=1
+    - seed=2
     - ppo.collector.total_frames=5000000
     - progress=false
     - zoo.root=../shared/agent-zoo
@@ -133,7 +133,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=victim_novelty,env.num_envs=128,seed=1
+    override_dirname: attack.shaping=null,env.num_envs=128,seed=2
     id: ???
     num: ???
     config_name: config
@@ -193,7 +193,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-seed: 1
+seed: 2
 device: cpu
 progress: false
 resume: true
@@ -259,7 +259,7 @@ ppo:
     final_episodes: 0
 attack:
   reward: outcome
-  shaping: victim_novelty
+  shaping: null
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000
