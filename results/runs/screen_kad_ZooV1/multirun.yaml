@@ -123,7 +123,7 @@ hydra:
     task:
     - +experiment=attack_kad
     - +sweep=seeds
-    - attack.shaping=null
+    - attack.shaping=victim_novelty
     - env.num_envs=128
     - seed=2
     - ppo.collector.total_frames=5000000
@@ -133,7 +133,7 @@ hydra:
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=null,env.num_envs=128,seed=2
+    override_dirname: attack.shaping=victim_novelty,env.num_envs=128,seed=2
     id: ???
     num: ???
     config_name: config
@@ -259,7 +259,7 @@ ppo:
     final_episodes: 0
 attack:
   reward: outcome
-  shaping: null
+  shaping: victim_novelty
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000
