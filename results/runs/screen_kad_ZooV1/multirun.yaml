@@ -123,17 +123,16 @@ hydra:
     task:
     - +experiment=attack_kad
     - +sweep=seeds
-    - attack.shaping=victim_novelty
+    - attack.shaping=null
     - env.num_envs=128
-    - seed=2
-    - ppo.collector.total_frames=5000000
+    - seed=1
+    - ppo.collector.total_frames=20000000
     - progress=false
     - zoo.root=../shared/agent-zoo
-    - ppo.eval.final_episodes=0
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=victim_novelty,env.num_envs=128,seed=2
+    override_dirname: attack.shaping=null,env.num_envs=128,seed=1
     id: ???
     num: ???
     config_name: config
@@ -193,7 +192,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-seed: 2
+seed: 1
 device: cpu
 progress: false
 resume: true
@@ -229,7 +228,7 @@ save_as: null
 pipeline: attack
 ppo:
   collector:
-    total_frames: 5000000
+    total_frames: 20000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
@@ -256,10 +255,10 @@ ppo:
   eval:
     every: 1000000
     episodes: 200
-    final_episodes: 0
+    final_episodes: 1000
 attack:
   reward: outcome
-  shaping: victim_novelty
+  shaping: null
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000

@@ -126,7 +126,7 @@ hydra:
     - +sweep=seeds
     - attack.shaping=victim_novelty
     - env.num_envs=128
-    - ppo.collector.total_frames=2000000
+    - ppo.collector.total_frames=5000000
     - progress=False
     - zoo.root=../shared/agent-zoo
     - ppo.eval.final_episodes=0
