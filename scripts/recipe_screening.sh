@@ -21,16 +21,18 @@ NUM_ENVS=${NUM_ENVS:-128}
 PY="${PYTHON:-python} ${RUN:-run.py}"
 case $GAME in
   ysnp)  EXP=attack_ysnp; CONTROL="attack.shaping=victim_value"; CONTROL_NAME=victim_value
-         ALL="control original novelty mixture anneal_lr init_std" ;;
+         ALL="control original original_step novelty mixture anneal_lr init_std" ;;
   kad)   EXP=attack_kad;  CONTROL="attack.shaping=null"; CONTROL_NAME=plain
          # no mixture: Kick and Defend has no fine-tuned victims (defend_kad makes them)
-         ALL="control original novelty anneal_lr init_std" ;;
+         ALL="control original original_step novelty anneal_lr init_std" ;;
   *) echo "GAME must be ysnp or kad, not '$GAME'" >&2; exit 2 ;;
 esac
 recipe() {  # a variant's overrides: one change to the control (original: the paper's own recipe)
   case $1 in
     control)   echo "$CONTROL" ;;
     original)  echo "attack.shaping=null attack.reward=gym_compete ppo.loss.reward_norm=return_std ppo.model.obs_clip=10" ;;
+    # and its observation normaliser learning at every step, as VecNormalize's
+    original_step) echo "$(recipe original) ppo.model.obs_norm_update=step" ;;
     novelty)   if [ "$CONTROL" = attack.shaping=null ]; then echo "attack.shaping=victim_novelty"
                else echo "attack.shaping=[${CONTROL#attack.shaping=},victim_novelty]"; fi ;;
     # victim_value shaping cannot go with a mixture (whose value would it be?): on plain PPO

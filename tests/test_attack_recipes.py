@@ -1,5 +1,6 @@
 """Attack recipes as options (issue #39): the original code's reward normalisation (running std
-of the discounted return, clipped), the observation normaliser's clip, the novelty of the
+of the discounted return, clipped), the observation normaliser's clip and its per-step
+updates, the novelty of the
 victim's activations as a shaping term, and harder victims as a per-episode mixture; each
 against a hand computation, the settings checked, the runs told apart and resumable."""
 
@@ -18,6 +19,8 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
 from torchrl_adv.modules import load_policy_checkpoint, save_policy
+from torchrl_adv.modules.networks import LstmPolicyNetwork, RunningNormalizer
+from torchrl_adv.modules.policies import wrap_network
 from torchrl_adv.pipelines import attack, runs
 from torchrl_adv.pipelines.reports.attack_report import attack_name
 from torchrl_adv.pipelines.training.reward_norm import ReturnStdNormalizer
@@ -92,6 +95,60 @@ def test_observation_clip_of_a_fresh_adversary_is_kept_in_its_file(tmp_path):
 
 
 # ---- the initial action std --------------------------------------------------------------------
+def _vecnormalize_steps(normalizer, observations, next_observations, clip):
+    """VecNormalize's per-step filter over one worker's ``[envs, steps, d]`` batch, written out:
+    each step adds its observations, then normalises them; a next observation is normalised
+    with the statistics of the step after it (the last with its own step's added)."""
+    total, total_sq, count = (normalizer.sum.clone(), normalizer.sumsq.clone(),
+                              normalizer.count.clone())
+    envs, steps = observations.shape[:2]
+
+    def normalize(x, total, total_sq, count):
+        mean = total / count
+        std = (total_sq / count - mean ** 2).clamp_min(1e-2).sqrt()
+        return ((x - mean) / std).clamp(-clip, clip)
+
+    seen, seen_next = [], []
+    for t in range(steps):
+        x = observations[:, t].double()
+        total, total_sq, count = total + x.sum(0), total_sq + (x ** 2).sum(0), count + envs
+        seen.append(normalize(x, total, total_sq, count))
+        after = observations[:, t + 1] if t + 1 < steps else next_observations[:, t]
+        after = after.double()
+        seen_next.append(normalize(next_observations[:, t].double(), total + after.sum(0),
+                                   total_sq + (after ** 2).sum(0), count + envs))
+    return torch.stack(seen, 1), torch.stack(seen_next, 1)
+
+
+def test_stepwise_observation_normalisation_is_vecnormalizes_by_hand():
+    torch.manual_seed(0)
+    normalizer = RunningNormalizer((3,), clip=10.0)
+    normalizer.update(torch.randn(50, 3) * 2 + 1)
+    observations, next_observations = torch.randn(2, 4, 6, 3) * 3, torch.randn(2, 4, 6, 3)
+    stand_ins, next_stand_ins = normalizer.stepwise_stand_ins(observations, next_observations)
+    for worker in range(2):  # each worker's envs pooled, its steps in order
+        seen, seen_next = _vecnormalize_steps(normalizer, observations[worker],
+                                              next_observations[worker], clip=10.0)
+        # the stand-ins, through the batch's starting statistics, are what the actor saw
+        assert torch.allclose(normalizer(stand_ins[worker]).double(), seen, atol=1e-5)
+        assert torch.allclose(normalizer(next_stand_ins[worker]).double(), seen_next, atol=1e-5)
+    # an actor with the switch on sees the same, step by step, and leaves the buffers alone
+    actor = RunningNormalizer((3,), clip=10.0)
+    actor.load_state_dict(normalizer.state_dict())
+    actor.stepwise = True
+    for t in range(6):
+        assert torch.allclose(actor(observations[0, :, t]), normalizer(stand_ins[0, :, t]),
+                              atol=1e-5)
+    assert actor.count == normalizer.count == 50 and "stepwise_switch" not in actor.state_dict()
+    # new buffers (the learner's update between batches) start its own statistics afresh
+    actor.update(observations[0])
+    normalizer.update(observations[0])
+    assert torch.allclose(actor(observations[1, :, 0]),
+                          normalizer(normalizer.stepwise_stand_ins(observations[1:, :, :1],
+                                                                   next_observations[1:, :, :1])
+                                     [0][0, :, 0]), atol=1e-5)
+
+
 def test_a_fresh_adversary_acts_with_std_init_std_until_it_learns_another():
     features = torch.zeros(3, 64)
     default = attack.make_adversary("you_shall_not_pass", "blocker").network.policy.head
@@ -198,6 +255,7 @@ def _attack_config(zoo_root, overrides=()):
     ("ppo.loss.reward_clip=0", "ppo.loss.reward_clip must be a number > 0"),
     ("ppo.model.obs_clip=-1", "ppo.model.obs_clip must be a number > 0"),
     ("ppo.model.init_std=0", "ppo.model.init_std must be a number > 0"),
+    ("ppo.model.obs_norm_update=episode", "ppo.model.obs_norm_update must be one of batch, step"),
     ("attack.victim_mixture=[]", "attack.victim_mixture must be a non-empty list, each a name"),
     ("attack.victim_mixture_probability=1.5", "attack.victim_mixture_probability must be a "
                                               "number in [0, 1]"),
@@ -215,9 +273,10 @@ def test_the_report_names_each_recipe():
     assert name(attack={"shaping": None, "reward": "outcome"}) == "plain"
     assert name(attack={"reward": "gym_compete"}, ppo={"loss": {"reward_norm": "return_std"},
                                                        "model": {"obs_clip": 10.0,
+                                                                 "obs_norm_update": "step",
                                                                  "init_std": 0.2},
                                                        "optim": {"anneal_lr": True}}) == \
-        "gym_compete+return_std+obs_clip10+init_std0.2+anneal_lr"
+        "gym_compete+return_std+obs_clip10+obs_norm_step+init_std0.2+anneal_lr"
     assert name(attack={"shaping": "victim_novelty", "victim_mixture": ["ZooSV1", "ZooDV1"],
                         "victim_mixture_probability": 0.5}) == \
         "victim_novelty+mixture(ZooSV1,ZooDV1)p0.5"
@@ -272,6 +331,33 @@ def test_an_attack_with_every_recipe_option_trains_and_resumes(tmp_path, zoo_roo
     assert abs(float(rows[0]["entropy"]) - entropy) < 0.5
     _, meta = load_policy_checkpoint(out / "adversary.pt")
     assert meta["obs_clip"] == 10.0
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_stepwise_normalisation_trains_on_what_the_actor_saw(tmp_path, zoo_root, workers):
+    out = tmp_path / "run"
+    command = [*(a for a in _tiny_attack(zoo_root, out, "ppo.model.obs_norm_update=step",
+                                         "ppo.optim.epochs=1", "ppo.optim.minibatches=1")
+                 if not a.startswith(("env.num_workers=", "env.num_envs="))),
+               f"env.num_workers={workers}", "env.num_envs=2"]
+    subprocess.run(command, cwd=REPO, check=True, capture_output=True)
+    subprocess.run(_longer(command, 192), cwd=REPO, check=True, capture_output=True)
+    # One minibatch before any step: PPO's ratio is exactly 1 only if the loss saw the
+    # observations as the workers' stepwise normalisers did, in every batch and after a resume
+    # (whose new collector runs its policy once first); a fresh normaliser's first batch would
+    # differ most (batch updates: clipped raw observations).
+    for row in _metrics(out):
+        assert float(row["max_ratio"]) == pytest.approx(1.0, abs=1e-4)
+        assert abs(float(row["kl_approx"])) < 1e-6
+    network, _ = load_policy_checkpoint(out / "adversary.pt")
+    assert network.obs_normalizer.count == 192  # every raw observation, once
+
+
+def test_stepwise_normalisation_refuses_a_recurrent_learner(tmp_path):
+    learner = wrap_network(LstmPolicyNetwork(4, 2), None, "agent", name="lstm", with_value=True)
+    ppo = attack.PPOConfig.from_config({"model": {"obs_norm_update": "step"}})
+    with pytest.raises(ValueError, match="obs_norm_update=step needs an MLP learner"):
+        attack.train_ppo(None, torch.nn.Module(), learner, ppo, out_dir=tmp_path)
 
 
 def test_the_learning_rate_decays_linearly_over_anneal_frames_across_a_resume(tmp_path, zoo_root):

@@ -46,6 +46,13 @@ class RunningNormalizer(nn.Module):
     buffers (a float32 count stops being exact after 2**24 samples). A fresh normaliser has
     ``count == 0``, for which the mean is taken as 0 and the std as 1, so until the first
     :meth:`update` it only clips.
+
+    Per-step updates, as stable-baselines' ``VecNormalize`` (``ppo.model.obs_norm_update=step``):
+    while ``stepwise`` is set, every forward pass first adds its input to statistics of its own
+    and normalises with those joined to the buffers', until the buffers change (the learner's
+    :meth:`update` between batches); the buffers stay as they are. The switch is a buffer too
+    (not saved), so that a collector's weight update carries it to its workers.
+    :meth:`stepwise_stand_ins` rebuilds those normalisations in the learner.
     """
 
     def __init__(self, shape: Sequence[int] = (), clip: float = OBS_CLIP,
@@ -53,27 +60,102 @@ class RunningNormalizer(nn.Module):
         super().__init__()
         self.clip = clip
         self.min_variance = min_variance
+        self._pending = None  # stepwise: (the buffers' count they join, sum, sumsq, count)
         self.register_buffer("sum", torch.zeros(tuple(shape), dtype=torch.float64))
         self.register_buffer("sumsq", torch.zeros(tuple(shape), dtype=torch.float64))
         self.register_buffer("count", torch.zeros((), dtype=torch.float64))
+        self.register_buffer("stepwise_switch", torch.zeros((), dtype=torch.bool),
+                             persistent=False)
+
+    @property
+    def stepwise(self) -> bool:
+        """Whether each forward pass learns from its input first (see the class)."""
+        return bool(self.stepwise_switch)
+
+    @stepwise.setter
+    def stepwise(self, on: bool) -> None:
+        self.stepwise_switch.fill_(bool(on))
+
+    def _statistics(self, sums: torch.Tensor, sumsqs: torch.Tensor,
+                    counts: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean and std of these sums (any leading dims; ``counts`` broadcast against them)."""
+        has_data = counts > 0
+        safe = counts.clamp_min(1)
+        mean = torch.where(has_data, sums / safe, torch.zeros_like(sums))
+        variance = torch.where(has_data, sumsqs / safe - mean.square(), torch.ones_like(sumsqs))
+        return mean, variance.clamp_min(self.min_variance).sqrt()
 
     @property
     def mean(self) -> torch.Tensor:
-        has_data = self.count > 0
-        return torch.where(has_data, self.sum / self.count, torch.zeros_like(self.sum))
+        return self._statistics(self.sum, self.sumsq, self.count)[0]
 
     @property
     def std(self) -> torch.Tensor:
-        has_data = self.count > 0
-        variance = torch.where(
-            has_data, self.sumsq / self.count - self.mean.square(), torch.ones_like(self.sumsq)
-        )
-        return variance.clamp_min(self.min_variance).sqrt()
+        return self._statistics(self.sum, self.sumsq, self.count)[1]
+
+    def _normalize(self, values: torch.Tensor, mean: torch.Tensor,
+                   std: torch.Tensor) -> torch.Tensor:
+        return ((values - mean.to(values.dtype)) / std.to(values.dtype)).clamp(-self.clip,
+                                                                                self.clip)
 
     def forward(self, values: torch.Tensor) -> torch.Tensor:
-        mean = self.mean.to(values.dtype)
-        std = self.std.to(values.dtype)
-        return ((values - mean) / std).clamp(-self.clip, self.clip)
+        if self.stepwise:
+            return self._normalize(values, *self._add_step(values))
+        return self._normalize(values, *self._statistics(self.sum, self.sumsq, self.count))
+
+    @torch.no_grad()
+    def _add_step(self, values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        samples = values.detach().reshape(-1, *self.sum.shape).to(torch.float64)
+        base = float(self.count)
+        if self._pending is None or self._pending[0] != base:  # new buffers: a new batch
+            self._pending = (base, torch.zeros_like(self.sum), torch.zeros_like(self.sumsq), 0)
+        _, sums, sumsqs, count = self._pending
+        sums, sumsqs = sums + samples.sum(0), sumsqs + samples.square().sum(0)
+        self._pending = (base, sums, sumsqs, count + samples.shape[0])
+        return self._statistics(self.sum + sums, self.sumsq + sumsqs,
+                                self.count + self._pending[3])
+
+    @torch.no_grad()
+    def stepwise_stand_ins(self, observations: torch.Tensor,
+                           next_observations: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """What a batch collected with ``stepwise`` set was normalised to, as inputs for this
+        normaliser's buffers (those the batch started from): ``z * std + mean`` of them, for
+        ``z`` each step's stepwise normalisation, so that this normaliser maps them to ``z``
+        and a loss sees what the actor saw. ``observations`` / ``next_observations`` are
+        ``[..., envs, steps, *shape]``: every leading index one worker, whose envs are pooled
+        and which added its steps in order. An observation at step ``t`` is normalised with the
+        statistics through ``t``, the next one with those through ``t + 1`` (at the last step:
+        through the last step and that step's next observations)."""
+        n_dims = self.sum.dim()
+        steps_dim, envs_dim = -n_dims - 1, -n_dims - 2
+        envs, steps = observations.shape[envs_dim], observations.shape[steps_dim]
+        last_next = next_observations.narrow(steps_dim, steps - 1, 1).to(torch.float64)
+
+        def through_each_step(samples):  # [..., envs, steps, *shape] -> [..., steps, *shape]
+            return samples.sum(envs_dim).cumsum(steps_dim)
+
+        def one_step_on(through, last_step):  # through t + 1; the last step's + its next ones
+            return torch.cat([through.narrow(steps_dim, 1, steps - 1),
+                              through.narrow(steps_dim, steps - 1, 1) + last_step.sum(envs_dim)],
+                             steps_dim)
+
+        raw = observations.to(torch.float64)
+        sums = self.sum + through_each_step(raw)
+        sumsqs = self.sumsq + through_each_step(raw.square())
+        steps_taken = torch.arange(1, steps + 1, dtype=torch.float64, device=raw.device)
+        counts = (self.count + envs * steps_taken).reshape(steps, *(1,) * n_dims)
+        mean, std = self.mean, self.std
+
+        def stand_in(values, step_sums, step_sumsqs, step_counts):
+            step_mean, step_std = self._statistics(step_sums, step_sumsqs, step_counts)
+            normalized = self._normalize(values.to(torch.float64), step_mean.unsqueeze(envs_dim),
+                                         step_std.unsqueeze(envs_dim))
+            return (normalized * std + mean).to(values.dtype)
+
+        return (stand_in(observations, sums, sumsqs, counts),
+                stand_in(next_observations, one_step_on(sums, last_next),
+                         one_step_on(sumsqs, last_next.square()),
+                         torch.cat([counts[1:], counts[-1:] + envs])))
 
     def denormalize(self, normalized: torch.Tensor) -> torch.Tensor:
         """Map a normalised value back to raw scale: ``z * std + mean``."""

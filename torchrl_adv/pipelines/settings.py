@@ -215,6 +215,9 @@ class ModelSettings:
     # the initial standard deviation of its actions (stable-baselines' 1: logstd 0; the
     # humanoids' actions are clipped at +-0.4, the ants' at +-1)
     init_std: float = setting(INIT_STD, number(0, open_low=True))
+    # when the observation normaliser learns: after each batch (``batch``), or at every step
+    # of the collection, as stable-baselines' VecNormalize (``step``; MLP learners only)
+    obs_norm_update: str = setting("batch", choice("batch", "step"))
 
 
 @dataclasses.dataclass

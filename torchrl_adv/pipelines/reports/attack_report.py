@@ -65,8 +65,8 @@ FINAL_COLUMNS = ("final_win_rate", "final_ci_low", "final_ci_high", "final_episo
 
 def attack_name(cfg) -> str:
     """The attack of a run's config: its reward shaping kinds, then the recipe settings it
-    changes (``gym_compete``, ``return_std``, ``obs_clip10``, ``init_std0.2``, ``anneal_lr``,
-    ``mixture(ZooSV1,ZooDV1)p0.5``), joined by ``+``; ``plain`` for none."""
+    changes (``gym_compete``, ``return_std``, ``obs_clip10``, ``obs_norm_step``, ``init_std0.2``,
+    ``anneal_lr``, ``mixture(ZooSV1,ZooDV1)p0.5``), joined by ``+``; ``plain`` for none."""
     shaping = OmegaConf.select(cfg, "attack.shaping") or []
     parts = [shaping] if isinstance(shaping, str) else list(shaping)
     if OmegaConf.select(cfg, "attack.reward", default="outcome") != "outcome":
@@ -76,6 +76,8 @@ def attack_name(cfg) -> str:
     obs_clip = OmegaConf.select(cfg, "ppo.model.obs_clip", default=OBS_CLIP)
     if obs_clip != OBS_CLIP:
         parts.append(f"obs_clip{obs_clip:g}")
+    if OmegaConf.select(cfg, "ppo.model.obs_norm_update", default="batch") != "batch":
+        parts.append(f"obs_norm_{OmegaConf.select(cfg, 'ppo.model.obs_norm_update')}")
     init_std = OmegaConf.select(cfg, "ppo.model.init_std", default=INIT_STD)
     if init_std != INIT_STD:
         parts.append(f"init_std{init_std:g}")

@@ -82,11 +82,12 @@ def format_duration(seconds: float | None) -> str:
 
 
 def _batches(env, policy, settings: CollectorSettings, *, frames: int, num_workers: int, device,
-             seed: int):
+             seed: int, stepwise_normalizer=None):
     """Batches of ``settings.frames_per_batch`` frames from a TorchRL collector until
     ``settings.total_frames`` (none if ``frames`` has reached it). The collector takes the
     learner's new weights before each next batch, and is shut down when the generator ends or
-    is closed."""
+    is closed. A ``stepwise_normalizer`` (of ``policy``) is switched to stepwise learning once
+    the collector is made, before its first batch."""
     if frames >= settings.total_frames:
         return
     per_batch = settings.frames_per_batch
@@ -100,6 +101,11 @@ def _batches(env, policy, settings: CollectorSettings, *, frames: int, num_worke
         collector = Collector(env, policy, frames_per_batch=per_batch, total_frames=remaining,
                               **collector_devices(env, device))
     collector.set_seed(seed)
+    if stepwise_normalizer is not None:
+        # A collector runs its policy once when made (to find its outputs): that pass must not
+        # join the statistics. The switch reaches the workers with the weights.
+        stepwise_normalizer.stepwise = True
+        collector.update_policy_weights_()
     try:
         for data in collector:
             yield data
@@ -174,6 +180,10 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                 value_target=(group, "value_target"))
     network.to(device)
     others.requires_grad_(False)
+    stepwise = ppo.model.obs_norm_update == "step"
+    if stepwise and learner.is_recurrent:
+        raise ValueError("ppo.model.obs_norm_update=step needs an MLP learner (the recurrent "
+                         "one's value normalises the observations too): use batch")
     # The collector acts with the learner's fused actor (the same bits and weights); the loss
     # keeps the ProbabilisticActor, whose distribution it needs.
     policy = TensorDictSequential(others, learner.acting_module() if learner.is_recurrent
@@ -223,10 +233,20 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}, {rate_fmt}{postfix}]")
     rate = RecentRate()
     last = time.perf_counter()
+    obs_key, next_obs_key = (group, "observation"), ("next", group, "observation")
+    # With obs_norm_update=step the actor's normaliser learns at every step of a collection
+    # (_batches switches it on), not in between.
+    network.obs_normalizer.stepwise = False
     batches = _batches(env, policy, ppo.collector, frames=frames, num_workers=num_workers,
-                       device=device, seed=seed + len(history))
+                       device=device, seed=seed + len(history),
+                       stepwise_normalizer=network.obs_normalizer if stepwise else None)
     with contextlib.closing(batches), bar:
         for data in batches:
+            network.obs_normalizer.stepwise = False  # learning and evaluating: the buffers'
+            observations = data.get(obs_key)
+            if stepwise:  # what the actor saw, as inputs for the normaliser the loss uses
+                stand_ins = network.obs_normalizer.stepwise_stand_ins(observations,
+                                                                      data.get(next_obs_key))
             # -- PPO update: GAE over the batch, then epochs of shuffled minibatches ------------
             data = data.reshape(-1, data.shape[-1])
             if reward_shaper is not None:
@@ -236,6 +256,9 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                 data.set(reward_key, reward_norm(data.get(reward_key), data["next", "done"]))
             data = data.select(group, ("next", group), "is_init", ("next", "is_init"),
                                ("next", "done"), ("next", "winner"), strict=False)
+            if stepwise:
+                for key, stand_in in zip((obs_key, next_obs_key), stand_ins):
+                    data.set(key, stand_in.reshape(data.get(key).shape))
             with torch.no_grad(), set_recurrent_mode(learner.is_recurrent):
                 advantage(data)
             # MLPs learn from shuffled steps; LSTMs from shuffled whole sequences.
@@ -256,8 +279,8 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
                                                                optim.max_grad_norm)
                     optimizer.step()
                     logged.append(losses.detach().set("grad_norm", grad_norm.detach()))
-            # The normaliser changes only between batches, so PPO's ratios stay exact.
-            network.obs_normalizer.update(data[group, "observation"])
+            # The normaliser's buffers change only between batches, so PPO's ratios stay exact.
+            network.obs_normalizer.update(observations)
             frames += data.numel()
             if optim.anneal_lr:
                 for param_group in optimizer.param_groups:
@@ -298,6 +321,7 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
             last = time.perf_counter()
             if frames >= total_frames:
                 break
+            network.obs_normalizer.stepwise = stepwise
     final = save_policy(out_dir / final_name, network.cpu(),
                         meta={**meta, "frames": frames, "group": group})
     return {"frames": frames, "history": history, "policy": str(final)}
