@@ -42,7 +42,7 @@ def test_every_ppo_and_attack_setting_is_range_checked():
     cfg = composed("+experiment=attack_ysnp")
     ppo = dotted(OmegaConf.to_container(cfg.ppo), "ppo")
     attack = dotted(OmegaConf.to_container(cfg.attack), "attack")
-    assert len(ppo) == 22 and len(attack) == 10
+    assert len(ppo) == 23 and len(attack) == 10
     schema = {pipeline: set(settings.allowed_values(cls))
               for pipeline, cls in settings.PIPELINE_SETTINGS.items()}
     assert ppo | attack <= schema["attack"]
