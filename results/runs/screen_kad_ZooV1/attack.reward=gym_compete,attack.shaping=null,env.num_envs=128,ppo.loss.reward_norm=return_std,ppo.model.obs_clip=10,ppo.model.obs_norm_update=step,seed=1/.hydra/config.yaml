@@ -1,0 +1,76 @@
+seed: 1
+device: cpu
+progress: false
+resume: true
+overwrite: false
+env:
+  num_envs: 128
+  num_workers: 2
+  backend: batch
+  nthread: null
+  warp_device: null
+  game:
+    episode_limit: 500
+  name: kick_and_defend
+  victim_group: kicker
+  victim: ZooV1
+  opponent: ZooO1
+zoo:
+  root: ../shared/agent-zoo
+  cache_dir: null
+  library: policies
+  architecture: null
+wandb:
+  mode: offline
+  project: torchrl-adv
+  entity: null
+victim: ${env.victim}
+victim_group: ${env.victim_group}
+resume_dir: null
+save_as_overwrite: false
+mask_kind: initialization
+init_from: null
+save_as: null
+pipeline: attack
+ppo:
+  collector:
+    total_frames: 1000000
+    frames_per_batch: 16384
+  loss:
+    gamma: 0.99
+    gae_lambda: 0.95
+    clip_epsilon: 0.2
+    clip_value: true
+    entropy_coef: 0.0
+    value_coef: 0.5
+    reward_norm: return_std
+    reward_clip: 10.0
+  optim:
+    lr: 0.0003
+    anneal_lr: false
+    anneal_frames: null
+    minibatches: 4
+    epochs: 4
+    max_grad_norm: 0.5
+  model:
+    hidden_sizes:
+    - 64
+    - 64
+    obs_clip: 10.0
+    init_std: 1.0
+    obs_norm_update: step
+  eval:
+    every: 1000000
+    episodes: 200
+    final_episodes: 0
+attack:
+  reward: gym_compete
+  shaping: null
+  shaping_coef: 1.0
+  shaping_value: normalized
+  dense_anneal_frames: 5000000
+  dense_scale: 1000.0
+  novelty_coef: 0.1
+  novelty_anneal_frames: null
+  victim_mixture: null
+  victim_mixture_probability: 0.5

@@ -1,0 +1,13 @@
+- seed=1
+- +experiment=attack_kad
+- +sweep=seeds
+- attack.shaping=null
+- attack.reward=gym_compete
+- ppo.loss.reward_norm=return_std
+- ppo.model.obs_clip=10
+- ppo.model.obs_norm_update=step
+- env.num_envs=128
+- ppo.collector.total_frames=1000000
+- progress=False
+- zoo.root=../shared/agent-zoo
+- ppo.eval.final_episodes=0
