@@ -1,8 +1,8 @@
 """Attack recipes as options (issue #39): the original code's reward normalisation (running std
-of the discounted return, clipped), the observation normaliser's clip and its per-step
-updates, the novelty of the
-victim's activations as a shaping term, and harder victims as a per-episode mixture; each
-against a hand computation, the settings checked, the runs told apart and resumable."""
+of the discounted return, clipped), the observation normaliser's clip and its per-step updates,
+the novelty of the victim's activations as a shaping term, and harder victims as a per-episode
+mixture; each against a hand computation, the settings checked, the runs told apart and
+resumable."""
 
 from __future__ import annotations
 
@@ -94,7 +94,7 @@ def test_observation_clip_of_a_fresh_adversary_is_kept_in_its_file(tmp_path):
     assert "obs_clip" not in meta and loaded.obs_normalizer.clip == 5.0
 
 
-# ---- the initial action std --------------------------------------------------------------------
+# ---- the observation normaliser's per-step updates -----------------------------------------------
 def _vecnormalize_steps(normalizer, observations, next_observations, clip):
     """VecNormalize's per-step filter over one worker's ``[envs, steps, d]`` batch, written out:
     each step adds its observations, then normalises them; a next observation is normalised
@@ -149,6 +149,7 @@ def test_stepwise_observation_normalisation_is_vecnormalizes_by_hand():
                                      [0][0, :, 0]), atol=1e-5)
 
 
+# ---- the initial action std --------------------------------------------------------------------
 def test_a_fresh_adversary_acts_with_std_init_std_until_it_learns_another():
     features = torch.zeros(3, 64)
     default = attack.make_adversary("you_shall_not_pass", "blocker").network.policy.head
