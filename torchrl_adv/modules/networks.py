@@ -85,13 +85,21 @@ class RunningNormalizer(nn.Module):
         variance = torch.where(has_data, sumsqs / safe - mean.square(), torch.ones_like(sumsqs))
         return mean, variance.clamp_min(self.min_variance).sqrt()
 
+    def _buffers_statistics(self) -> tuple[torch.Tensor, torch.Tensor]:
+        return self._statistics(self.sum, self.sumsq, self.count)
+
     @property
     def mean(self) -> torch.Tensor:
-        return self._statistics(self.sum, self.sumsq, self.count)[0]
+        return self._buffers_statistics()[0]
 
     @property
     def std(self) -> torch.Tensor:
-        return self._statistics(self.sum, self.sumsq, self.count)[1]
+        return self._buffers_statistics()[1]
+
+    def _moments(self, batch: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, int]:
+        """Sum, sum of squares and number of a batch's samples (trailing dims: the shape)."""
+        samples = batch.detach().reshape(-1, *self.sum.shape).to(torch.float64)
+        return samples.sum(0), samples.square().sum(0), samples.shape[0]
 
     def _normalize(self, values: torch.Tensor, mean: torch.Tensor,
                    std: torch.Tensor) -> torch.Tensor:
@@ -101,19 +109,18 @@ class RunningNormalizer(nn.Module):
     def forward(self, values: torch.Tensor) -> torch.Tensor:
         if self.stepwise:
             return self._normalize(values, *self._add_step(values))
-        return self._normalize(values, *self._statistics(self.sum, self.sumsq, self.count))
+        return self._normalize(values, *self._buffers_statistics())
 
     @torch.no_grad()
     def _add_step(self, values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        samples = values.detach().reshape(-1, *self.sum.shape).to(torch.float64)
         base = float(self.count)
         if self._pending is None or self._pending[0] != base:  # new buffers: a new batch
             self._pending = (base, torch.zeros_like(self.sum), torch.zeros_like(self.sumsq), 0)
         _, sums, sumsqs, count = self._pending
-        sums, sumsqs = sums + samples.sum(0), sumsqs + samples.square().sum(0)
-        self._pending = (base, sums, sumsqs, count + samples.shape[0])
-        return self._statistics(self.sum + sums, self.sumsq + sumsqs,
-                                self.count + self._pending[3])
+        step_sums, step_sumsqs, step_count = self._moments(values)
+        sums, sumsqs, count = sums + step_sums, sumsqs + step_sumsqs, count + step_count
+        self._pending = (base, sums, sumsqs, count)
+        return self._statistics(self.sum + sums, self.sumsq + sumsqs, self.count + count)
 
     @torch.no_grad()
     def stepwise_stand_ins(self, observations: torch.Tensor,
@@ -144,7 +151,7 @@ class RunningNormalizer(nn.Module):
         sumsqs = self.sumsq + through_each_step(raw.square())
         steps_taken = torch.arange(1, steps + 1, dtype=torch.float64, device=raw.device)
         counts = (self.count + envs * steps_taken).reshape(steps, *(1,) * n_dims)
-        mean, std = self.mean, self.std
+        mean, std = self._buffers_statistics()
 
         def stand_in(values, step_sums, step_sumsqs, step_counts):
             step_mean, step_std = self._statistics(step_sums, step_sumsqs, step_counts)
@@ -164,10 +171,10 @@ class RunningNormalizer(nn.Module):
     @torch.no_grad()
     def update(self, batch: torch.Tensor) -> None:
         """Add a batch of samples (any leading dims, trailing dims = the filter's shape)."""
-        samples = batch.detach().reshape(-1, *self.sum.shape).to(torch.float64)
-        self.sum += samples.sum(0)
-        self.sumsq += samples.square().sum(0)
-        self.count += samples.shape[0]
+        sums, sumsqs, count = self._moments(batch)
+        self.sum += sums
+        self.sumsq += sumsqs
+        self.count += count
 
 
 class TanhMlpTrunk(nn.Module):

@@ -86,8 +86,8 @@ def _batches(env, policy, settings: CollectorSettings, *, frames: int, num_worke
     """Batches of ``settings.frames_per_batch`` frames from a TorchRL collector until
     ``settings.total_frames`` (none if ``frames`` has reached it). The collector takes the
     learner's new weights before each next batch, and is shut down when the generator ends or
-    is closed. A ``stepwise_normalizer`` (of ``policy``) is switched to stepwise learning once
-    the collector is made, before its first batch."""
+    is closed. A ``stepwise_normalizer`` (of ``policy``) learns stepwise while the collector
+    collects, from its first batch on, and not while a batch is being used."""
     if frames >= settings.total_frames:
         return
     per_batch = settings.frames_per_batch
@@ -101,16 +101,25 @@ def _batches(env, policy, settings: CollectorSettings, *, frames: int, num_worke
         collector = Collector(env, policy, frames_per_batch=per_batch, total_frames=remaining,
                               **collector_devices(env, device))
     collector.set_seed(seed)
-    if stepwise_normalizer is not None:
-        # A collector runs its policy once when made (to find its outputs): that pass must not
-        # join the statistics. The switch reaches the workers with the weights.
-        stepwise_normalizer.stepwise = True
-        collector.update_policy_weights_()
+
+    def collecting(on: bool) -> None:
+        if stepwise_normalizer is not None:
+            stepwise_normalizer.stepwise = on
+
     try:
+        if stepwise_normalizer is not None:
+            # A collector runs its policy once when made (to find its outputs): that pass must
+            # not join the statistics, so the switch goes on only now. It reaches the workers
+            # with the weights.
+            collecting(True)
+            collector.update_policy_weights_()
         for data in collector:
+            collecting(False)  # learning from the batch and evaluating: the buffers' statistics
             yield data
+            collecting(True)
             collector.update_policy_weights_()
     finally:
+        collecting(False)
         collector.shutdown()
 
 
@@ -234,15 +243,12 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
     rate = RecentRate()
     last = time.perf_counter()
     obs_key, next_obs_key = (group, "observation"), ("next", group, "observation")
-    # With obs_norm_update=step the actor's normaliser learns at every step of a collection
-    # (_batches switches it on), not in between.
-    network.obs_normalizer.stepwise = False
+    # With obs_norm_update=step the actor's normaliser learns at every step of a collection.
     batches = _batches(env, policy, ppo.collector, frames=frames, num_workers=num_workers,
                        device=device, seed=seed + len(history),
                        stepwise_normalizer=network.obs_normalizer if stepwise else None)
     with contextlib.closing(batches), bar:
         for data in batches:
-            network.obs_normalizer.stepwise = False  # learning and evaluating: the buffers'
             observations = data.get(obs_key)
             if stepwise:  # what the actor saw, as inputs for the normaliser the loss uses
                 stand_ins = network.obs_normalizer.stepwise_stand_ins(observations,
@@ -321,7 +327,6 @@ def train_ppo(env, others, learner: AgentPolicy, ppo: PPOConfig, *, out_dir: str
             last = time.perf_counter()
             if frames >= total_frames:
                 break
-            network.obs_normalizer.stepwise = stepwise
     final = save_policy(out_dir / final_name, network.cpu(),
                         meta={**meta, "frames": frames, "group": group})
     return {"frames": frames, "history": history, "policy": str(final)}
