@@ -125,14 +125,14 @@ hydra:
     - +sweep=seeds
     - attack.shaping=null
     - env.num_envs=128
-    - seed=1
+    - seed=2
     - ppo.collector.total_frames=20000000
     - progress=false
     - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=null,env.num_envs=128,seed=1
+    override_dirname: attack.shaping=null,env.num_envs=128,seed=2
     id: ???
     num: ???
     config_name: config
@@ -192,7 +192,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-seed: 1
+seed: 2
 device: cpu
 progress: false
 resume: true

@@ -34,7 +34,7 @@ save_as: null
 pipeline: attack
 ppo:
   collector:
-    total_frames: 5000000
+    total_frames: 20000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
@@ -61,7 +61,7 @@ ppo:
   eval:
     every: 1000000
     episodes: 200
-    final_episodes: 0
+    final_episodes: 1000
 attack:
   reward: outcome
   shaping: null

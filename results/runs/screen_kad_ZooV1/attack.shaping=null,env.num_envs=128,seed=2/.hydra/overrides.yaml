@@ -3,7 +3,6 @@
 - +sweep=seeds
 - attack.shaping=null
 - env.num_envs=128
-- ppo.collector.total_frames=5000000
+- ppo.collector.total_frames=20000000
 - progress=False
 - zoo.root=../shared/agent-zoo
-- ppo.eval.final_episodes=0
