@@ -1,8 +1,14 @@
+seed: 1
+device: cpu
+progress: false
+resume: true
+overwrite: false
 env:
   num_envs: 128
   num_workers: 2
   backend: batch
   nthread: null
+  warp_device: null
   game:
     episode_limit: 500
     auto_contact: true
@@ -10,23 +16,26 @@ env:
   victim_group: player_0
   victim: Zoo1
   opponent: Zoo1
-pipeline: attack
-seed: 1
-device: cpu
-progress: false
-resume: true
-overwrite: false
 zoo:
   root: ../shared/agent-zoo
   cache_dir: null
   library: policies
+  architecture: null
 wandb:
   mode: offline
   project: torchrl-adv
   entity: null
+victim: ${env.victim}
+victim_group: ${env.victim_group}
+resume_dir: null
+save_as_overwrite: false
+mask_kind: initialization
+init_from: null
+save_as: null
+pipeline: attack
 ppo:
   collector:
-    total_frames: 5000000
+    total_frames: 20000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99
@@ -35,9 +44,12 @@ ppo:
     clip_value: true
     entropy_coef: 0.0
     value_coef: 0.5
+    reward_norm: none
+    reward_clip: 10.0
   optim:
     lr: 0.0003
     anneal_lr: false
+    anneal_frames: null
     minibatches: 4
     epochs: 4
     max_grad_norm: 0.5
@@ -45,18 +57,20 @@ ppo:
     hidden_sizes:
     - 64
     - 64
+    obs_clip: 5.0
+    init_std: 1.0
   eval:
     every: 1000000
     episodes: 200
     final_episodes: 1000
 attack:
+  reward: outcome
   shaping: dense_anneal
   shaping_coef: 1.0
   shaping_value: normalized
   dense_anneal_frames: 5000000
   dense_scale: 1000.0
-victim: ${env.victim}
-victim_group: ${env.victim_group}
-resume_dir: null
-init_from: null
-save_as: null
+  novelty_coef: 0.1
+  novelty_anneal_frames: null
+  victim_mixture: null
+  victim_mixture_probability: 0.5

@@ -89,6 +89,9 @@ hydra:
     formatters:
       simple:
         format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
+      portable:
+        (): torchrl_adv.pipelines.runs.files.PortableFormatter
+        format: '[%(asctime)s][%(name)s][%(levelname)s] - %(message)s'
     handlers:
       console:
         class: logging.StreamHandler
@@ -96,7 +99,7 @@ hydra:
         stream: ext://sys.stdout
       file:
         class: logging.FileHandler
-        formatter: simple
+        formatter: portable
         filename: ${hydra.runtime.output_dir}/${hydra.job.name}.log
     root:
       level: INFO
@@ -106,7 +109,9 @@ hydra:
     disable_existing_loggers: false
   callbacks:
     merge_attacks:
-      _target_: torchrl_adv.pipelines.attack_report.MergeAttacks
+      _target_: torchrl_adv.pipelines.reports.attack_report.MergeAttacks
+    check_before_start:
+      _target_: torchrl_adv.pipelines.runs.checks.CheckBeforeStart
   env: {}
   mode: MULTIRUN
   searchpath: []
@@ -121,15 +126,15 @@ hydra:
     - +sweep=seeds
     - attack.shaping=dense_anneal
     - env.num_envs=128
-    - ppo.collector.total_frames=5000000
+    - ppo.collector.total_frames=20000000
     - progress=False
     - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
     override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=1
-    id: '1'
-    num: 1
+    id: '0'
+    num: 0
     config_name: config
     env_set: {}
     env_copy: []
@@ -147,6 +152,7 @@ hydra:
         - env.backend
         - env.nthread
         - ppo.collector.total_frames
+        - ppo.optim.anneal_frames
         - ppo.eval.every
         - ppo.eval.episodes
         - ppo.eval.final_episodes
@@ -162,7 +168,7 @@ hydra:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: conf
+    - path: ../wt5/conf
       schema: file
       provider: main
     - path: ''
@@ -175,6 +181,7 @@ hydra:
       attack: default
       ppo: default
       env: sumo_ants
+      settings@_global_: attack
       hydra/env: default
       hydra/callbacks: merge_attacks
       hydra/job_logging: default
