@@ -1,0 +1,7 @@
+- victim=ZooM2
+- opponent=Adv1
+- +experiment=score_matrix_sumo_ants
+- episodes=1000
+- zoo.root=../shared/agent-zoo
+- progress=False
+- resume=True
