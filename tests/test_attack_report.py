@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import math
 import shutil
 
@@ -245,7 +246,7 @@ def test_a_victim_whose_runs_are_not_evaluated_yet_is_in_the_victim_table(tmp_pa
 
 
 def test_each_victims_picked_seed_is_published_as_its_adversary_without_replacing_another(
-        tmp_path):
+        tmp_path, caplog):
     runs = tmp_path / "runs"
     # victim 1: two attacks; victim_value's seed 1 ends with the best training win rate
     for folder, seed, shaping, train in [("p0", 0, None, 0.4), ("v0", 0, "victim_value", 0.5),
@@ -271,8 +272,10 @@ def test_each_victims_picked_seed_is_published_as_its_adversary_without_replacin
     attack_report.merge(runs, publish=library, window=1)        # again: the same file, left
     assert pd.read_csv(out / "published.csv")["status"].tolist() == ["already published"]
     adv1.write_bytes(b"an adversary the defence runs are built on")
-    kept = attack_report.publish_picked(attack_report.load_runs(runs, window=1)[0], library)
+    with caplog.at_level(logging.WARNING):
+        kept = attack_report.publish_picked(attack_report.load_runs(runs, window=1)[0], library)
     assert kept["status"].iloc[0].startswith("kept sha256:")
+    assert f"{adv1} is another policy" in caplog.text and "remove it to publish" in caplog.text
     assert adv1.read_bytes() == b"an adversary the defence runs are built on"
 
 

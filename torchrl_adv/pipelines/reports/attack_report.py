@@ -39,6 +39,7 @@ Writes
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 from pathlib import Path
@@ -53,6 +54,8 @@ from torchrl_adv.pipelines.playing.players import file_digest, library_path
 from torchrl_adv.pipelines.reports.merging import MergeOnMultirunEnd, command_line
 from torchrl_adv.pipelines.reports.plotting import plt
 from torchrl_adv.pipelines.runs import RESULT, read_run_json
+
+log = logging.getLogger(__name__)
 
 MILESTONES = (1_000_000, 2_000_000, 5_000_000, 10_000_000, 20_000_000)
 TARGET = ["game", "victim", "attack"]
@@ -405,6 +408,9 @@ def publish_picked(runs: pd.DataFrame, library: str | os.PathLike,
             status = "already published" if there == digest else "published"
         except FileExistsError:
             status = f"kept {there}"
+            log.warning("%s is another policy (%s) than %s %s's pick, seed %d (%.1f%%, %s): "
+                        "kept; remove it to publish the pick", target, there, game, victim,
+                        best["seed"], 100 * best["final_win_rate"], adversary)
         rows.append({"game": game, "victim": victim, "name": name, "attack": best["attack"],
                      "seed": int(best["seed"]), "final_win_rate": best["final_win_rate"],
                      "adversary": str(adversary), "digest": digest, "status": status})
