@@ -126,14 +126,14 @@ hydra:
     - attack.shaping=dense_anneal
     - env.num_envs=128
     - victim=Zoo2
-    - seed=2
-    - ppo.collector.total_frames=5000000
+    - seed=1
+    - ppo.collector.total_frames=20000000
     - progress=false
     - zoo.root=../shared/agent-zoo
   job:
     name: run
     chdir: false
-    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=2,victim=Zoo2
+    override_dirname: attack.shaping=dense_anneal,env.num_envs=128,seed=1,victim=Zoo2
     id: ???
     num: ???
     config_name: config
@@ -193,7 +193,7 @@ hydra:
       hydra/launcher: basic
       hydra/output: default
   verbose: false
-seed: 2
+seed: 1
 device: cpu
 progress: false
 resume: true
@@ -230,7 +230,7 @@ save_as: null
 pipeline: attack
 ppo:
   collector:
-    total_frames: 5000000
+    total_frames: 20000000
     frames_per_batch: 16384
   loss:
     gamma: 0.99

@@ -127,7 +127,7 @@ hydra:
     - attack.shaping=dense_anneal
     - env.num_envs=128
     - victim=Zoo2
-    - ppo.collector.total_frames=5000000
+    - ppo.collector.total_frames=20000000
     - progress=False
     - zoo.root=../shared/agent-zoo
   job:
